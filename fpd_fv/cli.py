@@ -1,0 +1,243 @@
+"""Command line: ``fpd_fv CASE_DIR [--overwrite]`` and ``fpd_fv SUBCOMMAND ...``.
+
+Running a case reads ``CASE_DIR/case.toml``, runs it, and leaves in
+``CASE_DIR/output/`` the run's own files, ``run.log`` and ``summary.json`` (written
+last and atomically, so its presence means the run finished).
+
+Exit codes: 0 done; 1 the run failed (traceback in output/run.log); 2 bad usage or a
+bad case (nothing is written); 130 interrupted (output/ keeps the partial run, without
+summary.json).
+
+Subcommands live in :data:`SUBCOMMANDS`, name -> ``handler(argv) -> int``; add one with
+the :func:`subcommand` decorator.  A first argument that names a subcommand runs it,
+unless it is also an existing case directory (one holding case.toml).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from fpd_fv import __version__
+from fpd_fv.config import CASE_FILE, CaseError, load_case
+from fpd_fv.progress import Progress
+
+__all__ = ["main", "run_command", "subcommand", "SUBCOMMANDS", "write_json_atomic",
+           "OUTPUT_DIR", "SUMMARY_FILE", "LOG_FILE", "EXIT_OK", "EXIT_FAILED",
+           "EXIT_USAGE", "EXIT_INTERRUPTED"]
+
+PROG = "fpd_fv"
+OUTPUT_DIR = "output"
+SUMMARY_FILE = "summary.json"
+LOG_FILE = "run.log"
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+#: name -> handler(argv) -> exit code
+SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {}
+
+
+def subcommand(name: str):
+    """Register ``handler(argv: list[str]) -> int`` as ``fpd_fv NAME ...``."""
+    def register(handler: Callable[[list[str]], int]):
+        SUBCOMMANDS[name] = handler
+        return handler
+    return register
+
+
+def error(message: str) -> None:
+    """One line on stderr, the way every fpd_fv error is reported."""
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``fpd_fv`` and ``python -m fpd_fv``; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in SUBCOMMANDS and not (Path(argv[0]) / CASE_FILE).is_file():
+        return _call(SUBCOMMANDS[argv[0]], argv[1:])
+    return _call(run_command, argv)
+
+
+def _call(handler: Callable[[list[str]], int], argv: list[str]) -> int:
+    try:
+        return handler(argv)
+    except SystemExit as exc:  # argparse: --help, or a usage error it printed
+        code = exc.code
+        return code if isinstance(code, int) else (EXIT_OK if code is None else EXIT_USAGE)
+
+
+def _parser() -> argparse.ArgumentParser:
+    subs = ", ".join(sorted(SUBCOMMANDS)) or "(none yet)"
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Run a case: a probe dragged through a 2D suspension, by fluid "
+                    "particle dynamics (FPD) or relaxation dynamics (RD).",
+        epilog=f"Also: {PROG} SUBCOMMAND ...  (subcommands: {subs}).  Exit codes: 0 "
+               "done, 1 run failed, 2 bad usage or case, 130 interrupted.")
+    parser.add_argument("case_dir", metavar="CASE_DIR",
+                        help=f"directory holding {CASE_FILE}; results go to "
+                             f"CASE_DIR/{OUTPUT_DIR}/")
+    parser.add_argument("--overwrite", action="store_true",
+                        help=f"delete CASE_DIR/{OUTPUT_DIR}/ and start over")
+    parser.add_argument("--version", action="version",
+                        version=f"%(prog)s {__version__}")
+    return parser
+
+
+def run_command(argv: list[str]) -> int:
+    """``fpd_fv CASE_DIR [--overwrite]``: run one case."""
+    args = _parser().parse_args(argv)
+    case_dir = Path(args.case_dir)
+    try:
+        case = load_case(case_dir)
+    except CaseError as exc:
+        error(str(exc))
+        return EXIT_USAGE
+
+    outdir = case_dir / OUTPUT_DIR
+    if outdir.exists() and not outdir.is_dir():
+        error(f"{outdir} exists and is not a directory; move it away")
+        return EXIT_USAGE
+    if (outdir / SUMMARY_FILE).exists() and not args.overwrite:
+        error(f"{OUTPUT_DIR}/ already holds a finished run; use --overwrite to start over")
+        return EXIT_USAGE
+
+    try:  # before touching output/, so a broken install writes nothing
+        from fpd_fv.simulation import run_case
+    except ImportError as exc:
+        error(f"cannot load the solver ({exc})")
+        return EXIT_FAILED
+
+    if args.overwrite and outdir.exists():
+        shutil.rmtree(outdir)
+    outdir.mkdir(exist_ok=True)
+
+    log, handlers = _setup_logging(outdir / LOG_FILE)
+    progress = Progress(case.run.t_end, every=case.run.progress_every)
+    try:
+        log.info("fpd_fv %s: case %s", __version__, case_dir)
+        log.info("resolved configuration: %s", json.dumps(case.to_dict(), sort_keys=True))
+        try:
+            summary = run_case(case, outdir, progress=progress)
+        finally:
+            progress.close()
+        path = write_json_atomic(outdir / SUMMARY_FILE, summary)
+        log.info("summary: %s", json.dumps(_jsonable(summary), sort_keys=True))
+    except KeyboardInterrupt:
+        log.warning("interrupted", extra=_FILE_ONLY)
+        print(f"{PROG}: interrupted; {outdir} keeps the partial run (no {SUMMARY_FILE})",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except CaseError as exc:  # the solver found a problem with the case itself
+        log.error("%s", exc, extra=_FILE_ONLY)
+        error(str(exc))
+        return EXIT_USAGE
+    except Exception as exc:  # noqa: BLE001 - one line here, the traceback in run.log
+        log.error("run failed", exc_info=True, extra=_FILE_ONLY)
+        error(f"run failed: {type(exc).__name__}: {exc} (traceback in {outdir / LOG_FILE})")
+        return EXIT_FAILED
+    finally:
+        for h in handlers:
+            log.removeHandler(h)
+            h.close()
+
+    print(_result_line(summary, path))
+    return EXIT_OK
+
+
+#: ``extra=`` for records that go to run.log only (stderr gets its own one line)
+_FILE_ONLY = {"file_only": True}
+
+
+def _setup_logging(logfile: Path) -> tuple[logging.Logger, list[logging.Handler]]:
+    """Logger "fpd_fv": everything from INFO to run.log, warnings also to stderr."""
+    log = logging.getLogger(PROG)
+    log.setLevel(logging.INFO)
+    log.propagate = False
+    to_file = logging.FileHandler(logfile, encoding="utf-8")
+    to_file.setFormatter(logging.Formatter(
+        "%(asctime)s %(levelname)-7s %(name)s: %(message)s"))
+    to_file.setLevel(logging.INFO)
+    to_console = logging.StreamHandler(sys.stderr)
+    to_console.setFormatter(logging.Formatter(f"{PROG}: %(levelname)s: %(message)s"))
+    to_console.setLevel(logging.WARNING)
+    to_console.addFilter(lambda record: not getattr(record, "file_only", False))
+    for h in (to_file, to_console):
+        log.addHandler(h)
+    return log, [to_file, to_console]
+
+
+def _jsonable(obj: Any) -> Any:
+    """Plain JSON types: numpy scalars and arrays unwrapped, paths as strings,
+    NaN and infinities as null (JSON has no spelling for them)."""
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (bool, str, int)) or obj is None:
+        return obj
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    if hasattr(obj, "tolist"):  # numpy scalar or array
+        return _jsonable(obj.tolist())
+    raise TypeError(f"summary value of type {type(obj).__name__} is not JSON: {obj!r}")
+
+
+def write_json_atomic(path: Path, data: Any) -> Path:
+    """Write ``data`` as JSON (indent 2, sorted keys) so that ``path`` is either the
+    old file or the complete new one, never a torn write."""
+    path = Path(path)
+    text = json.dumps(_jsonable(data), indent=2, sort_keys=True, allow_nan=False) + "\n"
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def _result_line(summary: dict, path: Path) -> str:
+    def num(key: str, spec: str) -> str:
+        v = summary.get(key)
+        if isinstance(v, bool) or v is None:
+            return "n/a"
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            return str(v)
+        return format(v, spec) if math.isfinite(v) else "n/a"
+
+    wall = "wall_s" if "wall_s" in summary else "wall"
+    pm = "±"
+    try:
+        pm.encode(sys.stdout.encoding or "ascii")
+    except (UnicodeEncodeError, LookupError):
+        pm = "+/-"
+    head = f"C_D = {num('C_D', '.4g')} {pm} {num('C_D_err', '.2g')}"
+    if summary.get("stuck"):
+        head = "probe stuck (no C_D)"
+    return (f"{head}  (V_mean = {num('V_mean', '.4g')}, F_eff = {num('F_eff', '.4g')}, "
+            f"steps = {summary.get('steps', 'n/a')}, "
+            f"wall = {num(wall, '.1f')}s)  -> {path}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,541 @@
+"""The ``case.toml`` schema: defaults, validation and the resolved :class:`Case`.
+
+A case directory holds one ``case.toml``; :func:`load_case` reads it and returns a
+frozen :class:`Case` with every default filled in (the values of SPEC.md).  Every
+problem is reported as a single-line :class:`CaseError` naming the file, the key and
+what is allowed, e.g.::
+
+    case.toml: [system] L = 3.5: must be an integer >= 16
+    case.toml: unknown key [drive] Force; did you mean 'F'? (allowed: F)
+    case.toml: line 4: invalid TOML (Expected '=' after a key in a key/value pair)
+
+The schema (lattice units: spacing 1, time rho/eta_s)::
+
+    method = "fpd"                  # or a table [method] with name, scheme, solver
+    [method]    name = "fpd"|"rd", scheme = "implicit"|"explicit",
+                solver = "auto"|"amg"|"jacobi"
+    [system]    L, phi, probe, seed, a_A, a_B
+    [drive]     F
+    [fluid]     rho, eta_s, eta_p, xi
+    [potential] epsilon, cutoff
+    [run]       t_end, dt, dt_init, dt_max, cfl, max_disp, dt_growth, transient,
+                progress_every, log_every
+    [solver]    rtol, maxiter, rebuild_eta_change, rebuild_iter_factor
+
+Rules beyond a key's own range (each reported against the key named first):
+
+- ``[fluid] eta_p >= eta_s``;
+- ``[system] L > 2*(a_probe + 4*xi)``: the probe and its interface fit in the box;
+- ``[run] dt_init <= dt_max``;
+- FPD with ``scheme = "explicit"``: ``[run] dt <= rho/(4*eta_p)``, the explicit
+  diffusion limit (SPEC §3).  Left out, dt defaults to ``min(0.004, 0.2*rho/eta_p)``:
+  the published 0.004 at the default eta_p = 50 (0.8 of the limit), and 0.8 of the
+  limit when a stiffer eta_p would make 0.004 unstable.  For the implicit scheme (and
+  RD) an absent dt means adaptive stepping and ``case.run.dt`` is ``None``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import json
+import math
+import re
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+__all__ = [
+    "CaseError", "Case", "System", "Drive", "Fluid", "Potential", "Run", "Solver",
+    "load_case", "CASE_FILE", "METHODS", "SCHEMES", "SOLVER_KINDS",
+]
+
+CASE_FILE = "case.toml"
+METHODS = ("fpd", "rd")
+SCHEMES = ("implicit", "explicit")
+SOLVER_KINDS = ("auto", "amg", "jacobi")
+
+#: The published explicit FPD step (SPEC §3) and its fraction of the diffusion limit.
+EXPLICIT_DT = 0.004
+EXPLICIT_DT_SAFETY = 0.8
+
+
+class CaseError(Exception):
+    """A case that cannot be run; ``str(err)`` is one line for the user."""
+
+    def __init__(self, message: str):
+        super().__init__(message)
+        self.message = message
+
+    def __str__(self) -> str:
+        return self.message
+
+
+# --------------------------------------------------------------------------- sections
+
+
+@dataclass(frozen=True)
+class System:
+    """The box and its particles.
+
+    L [lattice units]: side of the periodic square box.  phi: requested area fraction
+    (the realised one is reported by the run).  probe: species of the dragged particle
+    ("A" or "B"; it is particle 0).  seed: seed of the random start.
+    a_A, a_B [lattice units]: radii of the two species.
+    """
+
+    L: int
+    phi: float
+    probe: str
+    seed: int
+    a_A: float
+    a_B: float
+
+
+@dataclass(frozen=True)
+class Drive:
+    """F [force, rho*l^4/tau^2 per unit length]: constant force on the probe along +x."""
+
+    F: float
+
+
+@dataclass(frozen=True)
+class Fluid:
+    """rho: fluid density.  eta_s, eta_p: solvent and particle viscosity.
+    xi [lattice units]: width of the particle interface in the smooth profile."""
+
+    rho: float
+    eta_s: float
+    eta_p: float
+    xi: float
+
+
+@dataclass(frozen=True)
+class Potential:
+    """U(R) = epsilon (sigma_ij/R)^36; cutoff [units of sigma_ij = a_i + a_j]."""
+
+    epsilon: float
+    cutoff: float
+
+
+@dataclass(frozen=True)
+class Run:
+    """Time stepping and reporting.
+
+    t_end [tau]: simulated time.  dt [tau]: fixed step, or None for adaptive stepping
+    bounded by dt_init (first step), dt_max, the advection number cfl, max_disp
+    [lattice units per step] and the growth factor dt_growth per step.
+    transient: fraction of the run discarded before averaging.
+    progress_every [wall seconds]: terminal progress refresh.  log_every [steps].
+    """
+
+    t_end: float
+    dt: float | None
+    dt_init: float
+    dt_max: float
+    cfl: float
+    max_disp: float
+    dt_growth: float
+    transient: float
+    progress_every: float
+    log_every: int
+
+    @property
+    def adaptive(self) -> bool:
+        """True when the step is chosen adaptively (no fixed dt)."""
+        return self.dt is None
+
+
+@dataclass(frozen=True)
+class Solver:
+    """Implicit viscous solve: relative tolerance rtol, at most maxiter iterations.
+    The AMG hierarchy is rebuilt when max|eta - eta_at_build|/eta_p exceeds
+    rebuild_eta_change, or when the iteration count exceeds rebuild_iter_factor times
+    the count right after the last build."""
+
+    rtol: float
+    maxiter: int
+    rebuild_eta_change: float
+    rebuild_iter_factor: float
+
+
+# --------------------------------------------------------------------------- schema
+
+
+@dataclass(frozen=True)
+class _Key:
+    name: str
+    kind: str  # "int" | "float" | "choice"
+    default: Any
+    lo: float | None = None
+    lo_open: bool = False
+    hi: float | None = None
+    hi_open: bool = False
+    choices: tuple = ()
+    optional: bool = False  # None (absent) is a valid resolved value
+
+    def allowed(self) -> str:
+        """What the key accepts, as the tail of 'must be ...'."""
+        if self.kind == "choice":
+            return "one of " + ", ".join(json.dumps(c) for c in self.choices)
+        what = "an integer" if self.kind == "int" else "a finite number"
+        if self.lo is not None and self.hi is not None:
+            lb = "(" if self.lo_open else "["
+            rb = ")" if self.hi_open else "]"
+            return f"{what} in {lb}{_num(self.lo)}, {_num(self.hi)}{rb}"
+        if self.lo is not None:
+            return f"{what} {'>' if self.lo_open else '>='} {_num(self.lo)}"
+        if self.hi is not None:
+            return f"{what} {'<' if self.hi_open else '<='} {_num(self.hi)}"
+        return what
+
+    def in_range(self, x: float) -> bool:
+        if self.lo is not None and (x <= self.lo if self.lo_open else x < self.lo):
+            return False
+        if self.hi is not None and (x >= self.hi if self.hi_open else x > self.hi):
+            return False
+        return True
+
+
+_POS = dict(lo=0.0, lo_open=True)
+
+_METHOD_KEYS = (
+    _Key("name", "choice", "fpd", choices=METHODS),
+    _Key("scheme", "choice", "implicit", choices=SCHEMES),
+    _Key("solver", "choice", "auto", choices=SOLVER_KINDS),
+)
+
+_SECTIONS: dict[str, tuple[type, tuple[_Key, ...]]] = {
+    "system": (System, (
+        _Key("L", "int", 64, lo=16),
+        _Key("phi", "float", 0.0, lo=0.0, hi=0.80),
+        _Key("probe", "choice", "A", choices=("A", "B")),
+        _Key("seed", "int", 1, lo=0),
+        _Key("a_A", "float", 8.96, **_POS),
+        _Key("a_B", "float", 6.4, **_POS),
+    )),
+    "drive": (Drive, (
+        _Key("F", "float", 0.5, lo=0.0),
+    )),
+    "fluid": (Fluid, (
+        _Key("rho", "float", 1.0, **_POS),
+        _Key("eta_s", "float", 1.0, **_POS),
+        _Key("eta_p", "float", 50.0, **_POS),
+        _Key("xi", "float", 1.0, **_POS),
+    )),
+    "potential": (Potential, (
+        _Key("epsilon", "float", 1.0, **_POS),
+        _Key("cutoff", "float", 1.5, lo=1.0, lo_open=True),
+    )),
+    "run": (Run, (
+        _Key("t_end", "float", 1500.0, **_POS),
+        _Key("dt", "float", None, optional=True, **_POS),
+        _Key("dt_init", "float", 0.05, **_POS),
+        _Key("dt_max", "float", 1.0, **_POS),
+        _Key("cfl", "float", 0.5, lo=0.0, lo_open=True, hi=1.0),
+        _Key("max_disp", "float", 0.02, **_POS),
+        _Key("dt_growth", "float", 1.1, lo=1.0, lo_open=True),
+        _Key("transient", "float", 0.3, lo=0.0, hi=1.0, hi_open=True),
+        _Key("progress_every", "float", 2.0, **_POS),
+        _Key("log_every", "int", 50, lo=1),
+    )),
+    "solver": (Solver, (
+        _Key("rtol", "float", 1e-8, lo=0.0, lo_open=True, hi=1e-2),
+        _Key("maxiter", "int", 500, lo=1),
+        _Key("rebuild_eta_change", "float", 0.05, **_POS),
+        _Key("rebuild_iter_factor", "float", 2.0, lo=1.0, lo_open=True),
+    )),
+}
+
+_TOP_KEYS = ("method",) + tuple(_SECTIONS)
+
+
+# --------------------------------------------------------------------------- Case
+
+
+@dataclass(frozen=True)
+class Case:
+    """A fully resolved, validated case.
+
+    ``method`` is "fpd" or "rd"; ``scheme`` the FPD momentum step ("implicit" or
+    "explicit"); ``solver_kind`` the implicit viscous solver ("auto", "amg",
+    "jacobi").  ``case_dir`` is where the case lives (None for a case built from a
+    dict) and takes no part in equality.
+    """
+
+    method: str
+    scheme: str
+    solver_kind: str
+    system: System
+    drive: Drive
+    fluid: Fluid
+    potential: Potential
+    run: Run
+    solver: Solver
+    case_dir: Path | None = field(default=None, compare=False)
+
+    @property
+    def a_probe(self) -> float:
+        """Radius of the probe [lattice units]."""
+        return self.system.a_A if self.system.probe == "A" else self.system.a_B
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """The resolved configuration as plain nested dicts (``method`` as a table).
+
+        ``Case.from_dict(case.to_dict())`` gives back an equal case.  An adaptive
+        ``run.dt`` is ``None``.
+        """
+        out: dict[str, dict[str, Any]] = {
+            "method": {"name": self.method, "scheme": self.scheme,
+                       "solver": self.solver_kind},
+        }
+        for section in _SECTIONS:
+            out[section] = dataclasses.asdict(getattr(self, section))
+        return out
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], case_dir: str | Path | None = None,
+                  *, source: str = "<dict>") -> "Case":
+        """Validate a case.toml-shaped mapping and fill in defaults.
+
+        ``source`` names the origin in error messages ("case.toml" from
+        :func:`load_case`).  Raises :class:`CaseError` on the first problem.
+        """
+        return _build(d, None if case_dir is None else Path(case_dir), source)
+
+
+def load_case(case_dir: str | Path) -> Case:
+    """Read and validate ``CASE_DIR/case.toml``; raises :class:`CaseError`."""
+    case_dir = Path(case_dir)
+    if not case_dir.exists():
+        raise CaseError(f"{case_dir}: no such case directory")
+    if not case_dir.is_dir():
+        hint = " (pass the directory that holds it)" if case_dir.name == CASE_FILE else ""
+        raise CaseError(f"{case_dir}: is a file, not a case directory{hint}; "
+                        f"a case directory holds a {CASE_FILE}")
+    path = case_dir / CASE_FILE
+    if not path.exists():
+        raise CaseError(f"{path}: not found; a case directory must hold a {CASE_FILE}")
+    if not path.is_file():
+        raise CaseError(f"{path}: is not a regular file")
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise CaseError(f"{path}: cannot read ({err.strerror or err})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data[:err.start].count(b"\n") + 1
+        raise CaseError(f"{CASE_FILE}: line {line}: not UTF-8 text") from None
+    text = text.removeprefix("\ufeff")  # editors that write a byte-order mark
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise CaseError(_toml_error(err)) from None
+    return _build(raw, case_dir, CASE_FILE)
+
+
+# --------------------------------------------------------------------------- internals
+
+
+def _toml_error(err: Exception) -> str:
+    msg = str(err)
+    m = re.search(r"\s*\(at line (\d+), column (\d+)\)\s*$", msg)
+    if m:
+        return f"{CASE_FILE}: line {m.group(1)}: invalid TOML ({msg[:m.start()]})"
+    m = re.search(r"\s*\(at end of document\)\s*$", msg)
+    if m:
+        return f"{CASE_FILE}: end of file: invalid TOML ({msg[:m.start()]})"
+    return f"{CASE_FILE}: invalid TOML ({msg})"
+
+
+def _num(x: float) -> str:
+    return f"{x:g}"
+
+
+def _show(v: Any) -> str:
+    """A value as it would be written in TOML (short)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        s = json.dumps(v)
+        return s if len(s) <= 40 else s[:36] + '..."'
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, Mapping):
+        return "{...} (a table)"
+    if isinstance(v, (list, tuple)):
+        return "[...] (an array)"
+    if v is None:
+        return "(none)"
+    return str(v)
+
+
+def _suggest(key: str, allowed: tuple[str, ...]) -> list[str]:
+    """Close matches for a mistyped key: same letters in another case, a longer
+    spelling of a short key ("Force" for F), then difflib's near misses."""
+    low = key.lower()
+    exact = [a for a in allowed if a.lower() == low]
+    if exact:
+        return exact
+    prefix = sorted((a for a in allowed if low.startswith(a.lower())), key=len,
+                    reverse=True)
+    if prefix:
+        return prefix[:1]
+    by_low = {a.lower(): a for a in allowed}
+    return [by_low[m] for m in difflib.get_close_matches(low, list(by_low), n=2)]
+
+
+def _did_you_mean(key: str, allowed: tuple[str, ...], fmt=repr) -> str:
+    matches = _suggest(key, allowed)
+    if not matches:
+        return ""
+    return "; did you mean " + " or ".join(fmt(m) for m in matches) + "?"
+
+
+class _Checker:
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, where: str, message: str) -> CaseError:
+        return CaseError(f"{self.source}: {where}{message}")
+
+    def unknown(self, table: Mapping, allowed: tuple[str, ...], section: str | None):
+        for key, value in table.items():
+            if key in allowed:
+                continue
+            if section is None:
+                kind = "table" if isinstance(value, Mapping) else "key"
+                shown = f"[{key}]" if kind == "table" else key
+                hint = _did_you_mean(key, allowed)
+                for name, (_, keys) in _SECTIONS.items():
+                    if not hint and key in {k.name for k in keys}:
+                        hint = f"; did you mean [{name}] {key}?"
+                raise self.fail("", f"unknown {kind} {shown}{hint} "
+                                    f"(allowed: {', '.join(allowed)})")
+            hint = _did_you_mean(key, allowed)
+            if not hint and key in _TOP_KEYS:
+                hint = (f"; top-level keys such as {key} must come before the first "
+                        f"[table] header")
+            raise self.fail("", f"unknown key [{section}] {key}{hint} "
+                                f"(allowed: {', '.join(allowed)})")
+
+    def value(self, spec: _Key, raw: Mapping, label: str) -> Any:
+        """Validate raw[spec.name] (or return its default); label is '[sec] key'."""
+        if spec.name not in raw:
+            return spec.default
+        v = raw[spec.name]
+        if v is None and spec.optional:  # only reachable from a dict, not TOML
+            return None
+        where = f"{label} = {_show(v)}: "
+        must = "must be " + spec.allowed()
+        if spec.kind == "choice":
+            if not isinstance(v, str) or v not in spec.choices:
+                hint = (_did_you_mean(v, spec.choices, fmt=json.dumps)
+                        if isinstance(v, str) else "")
+                raise self.fail(where, must + hint)
+            return v
+        if isinstance(v, bool):
+            raise self.fail(where, must + " (got a boolean)")
+        if spec.kind == "int":
+            if not isinstance(v, int):
+                extra = ""
+                if isinstance(v, float) and math.isfinite(v) and v.is_integer():
+                    extra = f" (write {int(v)}, not {v!r})"
+                elif not isinstance(v, float):
+                    extra = f" (got {_type_name(v)})"
+                raise self.fail(where, must + extra)
+        else:
+            if not isinstance(v, (int, float)):
+                raise self.fail(where, must + f" (got {_type_name(v)})")
+            v = float(v)
+            if not math.isfinite(v):
+                raise self.fail(where, must)
+        if not spec.in_range(v):
+            raise self.fail(where, must)
+        return v
+
+
+def _type_name(v: Any) -> str:
+    if isinstance(v, str):
+        return "a string"
+    if isinstance(v, Mapping):
+        return "a table"
+    if isinstance(v, (list, tuple)):
+        return "an array"
+    return f"a {type(v).__name__}"
+
+
+def _build(d: Mapping[str, Any], case_dir: Path | None, source: str) -> Case:
+    chk = _Checker(source)
+    if not isinstance(d, Mapping):
+        raise chk.fail("", f"must be a table of settings, not {_type_name(d)}")
+    chk.unknown(d, _TOP_KEYS, None)
+
+    # method: a bare string, or a [method] table
+    m = d.get("method", {})
+    if isinstance(m, str):
+        method = chk.value(_METHOD_KEYS[0], {"name": m}, "method")
+        m = {}
+    elif isinstance(m, Mapping):
+        chk.unknown(m, tuple(k.name for k in _METHOD_KEYS), "method")
+        method = chk.value(_METHOD_KEYS[0], m, "[method] name")
+    else:
+        raise chk.fail(f"method = {_show(m)}: ",
+                       'must be "fpd" or "rd", or a [method] table with keys '
+                       "name, scheme, solver")
+    scheme = chk.value(_METHOD_KEYS[1], m, "[method] scheme")
+    solver_kind = chk.value(_METHOD_KEYS[2], m, "[method] solver")
+
+    values: dict[str, dict[str, Any]] = {}
+    for section, (_, keys) in _SECTIONS.items():
+        raw = d.get(section, {})
+        if not isinstance(raw, Mapping):
+            raise chk.fail(f"{section} = {_show(raw)}: ",
+                           f"must be a table [{section}] with keys "
+                           + ", ".join(k.name for k in keys))
+        chk.unknown(raw, tuple(k.name for k in keys), section)
+        values[section] = {k.name: chk.value(k, raw, f"[{section}] {k.name}")
+                           for k in keys}
+
+    sysv, fluid, run = values["system"], values["fluid"], values["run"]
+    if fluid["eta_p"] < fluid["eta_s"]:
+        raise chk.fail(f"[fluid] eta_p = {_show(fluid['eta_p'])}: ",
+                       f"must be >= eta_s (= {_num(fluid['eta_s'])})")
+    a_name = f"a_{sysv['probe']}"
+    a_probe = sysv[a_name]
+    need = 2.0 * (a_probe + 4.0 * fluid["xi"])
+    if not need < sysv["L"]:
+        raise chk.fail(f"[system] L = {sysv['L']}: ",
+                       f"must be an integer > 2*({a_name} + 4*xi) = "
+                       f"2*({_num(a_probe)} + 4*{_num(fluid['xi'])}) = {_num(need)} "
+                       f"so that the probe and its interface fit in the box")
+    if run["dt_init"] > run["dt_max"]:
+        raise chk.fail(f"[run] dt_init = {_show(run['dt_init'])}: ",
+                       f"must be <= dt_max (= {_num(run['dt_max'])})")
+    if method == "fpd" and scheme == "explicit":
+        limit = fluid["rho"] / (4.0 * fluid["eta_p"])
+        if run["dt"] is None:
+            run["dt"] = min(EXPLICIT_DT, EXPLICIT_DT_SAFETY * limit)
+        elif run["dt"] > limit:
+            raise chk.fail(f"[run] dt = {_show(run['dt'])}: ",
+                           f'must be <= rho/(4*eta_p) = {_num(limit)} with scheme = '
+                           f'"explicit" (explicit diffusion limit)')
+
+    return Case(
+        method=method, scheme=scheme, solver_kind=solver_kind,
+        **{s: cls(**values[s]) for s, (cls, _) in _SECTIONS.items()},
+        case_dir=case_dir,
+    )
