@@ -225,7 +225,7 @@ def _result_line(summary: dict, path: Path) -> str:
             return str(v)
         return format(v, spec) if math.isfinite(v) else "n/a"
 
-    wall = "wall_s" if "wall_s" in summary else "wall"
+    wall = next((k for k in ("wall_seconds", "wall_s", "wall") if k in summary), "wall_seconds")
     pm = "±"
     try:
         pm.encode(sys.stdout.encoding or "ascii")

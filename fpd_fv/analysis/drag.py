@@ -1,0 +1,87 @@
+"""Drag coefficient of the probe with a block-averaging error (SPEC section 5.1).
+
+C_D = F_eff / Vbar_px, with Vbar_px the time average of the probe's x velocity over
+the steady part of the run.  Because every step moves the probe by exactly
+``dt * V^{n+1}``, the time average of V over any interval is the displacement over
+that interval divided by its duration: the estimator below uses displacements, so it
+is exact for any (adaptive) step sequence.
+
+Error: the averaging window is split into ``n_blocks`` equal-time blocks; the
+standard error of the block means, propagated to C_D (first order).  ``drift`` compares
+the means of the two halves of the window, a check that the start transient is gone.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass
+class DragResult:
+    C_D: float | None
+    C_D_err: float | None
+    V_mean: float
+    V_err: float
+    t_start: float
+    t_end: float
+    travel: float
+    drift: float
+    n_blocks: int
+    stuck: bool
+
+    def as_dict(self):
+        return asdict(self)
+
+
+def block_means(t, x, t0, t1, n_blocks):
+    """Mean velocities (dx/dt) over ``n_blocks`` equal-time blocks of [t0, t1].
+
+    ``t`` (n,) increasing sample times, ``x`` (n,) positions at those times; block
+    edges snap to the nearest samples.
+    """
+    edges = np.linspace(t0, t1, n_blocks + 1)
+    idx = np.searchsorted(t, edges)
+    idx = np.clip(idx, 0, len(t) - 1)
+    idx = np.maximum.accumulate(idx)
+    dt = t[idx[1:]] - t[idx[:-1]]
+    dx = x[idx[1:]] - x[idx[:-1]]
+    ok = dt > 0
+    return dx[ok] / dt[ok]
+
+
+def drag_coefficient(t, x, F_eff, transient=0.3, n_blocks=8, a_probe=1.0,
+                     stuck_travel=0.01):
+    """Steady drag coefficient from the probe trajectory.
+
+    Parameters
+    ----------
+    t : (n,) simulation times [rho/eta_s units], starting at the drag switch-on
+    x : (n,) unwrapped probe x position [lattice units] at those times
+    F_eff : effective drag force (Omega'_0/Omega_0) F
+    transient : fraction of the run discarded at the start
+    a_probe : probe radius; the probe is *stuck* if it travels less than
+        ``stuck_travel * a_probe`` over the averaging window (then C_D is None).
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    t0 = t[0] + transient * (t[-1] - t[0])
+    i0 = int(np.searchsorted(t, t0))
+    i0 = min(i0, len(t) - 2)
+    t0 = t[i0]
+    T = t[-1] - t0
+    travel = x[-1] - x[i0]
+    V = travel / T
+    b = block_means(t, x, t0, t[-1], n_blocks)
+    nb = len(b)
+    V_err = float(np.std(b, ddof=1) / np.sqrt(nb)) if nb > 1 else float("nan")
+    h = block_means(t, x, t0, t[-1], 2)
+    drift = float((h[1] - h[0]) / V) if (len(h) == 2 and V != 0) else float("nan")
+    stuck = abs(travel) < stuck_travel * a_probe
+    if stuck or V <= 0:
+        C = C_err = None
+    else:
+        C = F_eff / V
+        C_err = C * V_err / V
+    return DragResult(C, C_err, float(V), V_err, float(t0), float(t[-1]), float(travel),
+                      drift, nb, bool(stuck))

@@ -1,0 +1,173 @@
+"""Fluid Particle Dynamics (Tanaka & Araki, PRL 85, 1338 (2000)); SPEC section 3.
+
+Equations (lattice units: spacing 1, rho, eta_s; time rho/eta_s)::
+
+    rho (d_t v + v.grad v) = div[-p I + eta (grad v + grad v^T)] + f_p + f_d + f_d'
+    div v = 0,   eta = eta_s + (eta_p - eta_s) sum_i phi_i
+    f_p + f_d = sum_i (F_i^p + F delta_i0 e_x) phi_i / Omega_i,   f_d' = -(F / L^2) e_x
+    V_i = sum phi_i v / Omega_i,   dR_i/dt = V_i
+
+One step from t^n (fields u, v, p; profiles at R^n) to t^{n+1}:
+
+1. forces at R^n, spread on the faces; the uniform counter force -F/L^2 on x-faces;
+2. momentum residual r = -rho (v.grad v)^n + D[eta^n] v^n - grad p^n + f^n;
+3. "implicit" scheme: solve (rho/dt - D[eta^n]) dv = r (backward Euler viscous
+   stress, u and v coupled; explicit advection and forces);
+   "explicit" scheme: dv = (dt/rho) r (forward Euler, the published scheme);
+4. v* = v^n + dv; projection v^{n+1} = v* - (dt/rho) grad phi, p^{n+1} = p^n + phi;
+5. V^{n+1} = profile average of v^{n+1};  R^{n+1} = R^n + dt V^{n+1}; resample profiles.
+
+Total momentum: every flux-form stencil sums to zero over the periodic lattice, the
+spread forces sum to F_i exactly and the counter force cancels F, the solver fixes
+the uniform modes exactly; so sum(u), sum(v) stay at their initial zero to round-off.
+
+Probe force decomposition (SPEC section 3 identity, discrete): the fluid force is
+``sum_faces phi_0 (D[eta] v* - grad p^{n+1})`` (the stress that acted in the step),
+the solid force ``(Omega'_0 / Omega_0) F_0^p`` with face sums.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..operators import advection_faces_to_faces, grad_center_to_faces, stress_div_faces_to_faces
+from ..poisson import Projector
+from ..profile import Profiles, shape_factors
+from ..viscous import ViscousSolver
+from . import StepInfo, register
+
+
+@njit(cache=True)
+def _patch_dot(phi, origin, field):
+    """sum over one particle's patch of phi * field."""
+    P = phi.shape[0]
+    L = field.shape[0]
+    s = 0.0
+    for a in range(P):
+        wi = (origin[0] + a) % L
+        for b in range(P):
+            s += phi[a, b] * field[wi, (origin[1] + b) % L]
+    return s
+
+
+@njit(cache=True)
+def _residual(nx, ny, dx, dy, gx, gy, fx, fy, rho, out):
+    """out = [-rho n + D v - grad p + f] flattened as [x-faces, y-faces]."""
+    L = nx.shape[0]
+    n = L * L
+    for i in range(L):
+        for j in range(L):
+            out[i * L + j] = -rho * nx[i, j] + dx[i, j] - gx[i, j] + fx[i, j]
+            out[n + i * L + j] = -rho * ny[i, j] + dy[i, j] - gy[i, j] + fy[i, j]
+
+
+@register("fpd")
+class FPD:
+    """FPD state and step. Parameters come from the validated case (lattice units).
+
+    Parameters
+    ----------
+    case : fpd_fv.config.Case
+    pos : (N, 2) float array, initial centres (particle 0 is the probe)
+    radius : (N,) float array
+    interactions : object with ``compute(pos, force) -> None`` filling pair forces
+        (N, 2), or None for no particle interactions (the lone probe).
+    """
+
+    def __init__(self, case, pos, radius, interactions=None):
+        L = case.system.L
+        fl = case.fluid
+        self.L = L
+        self.rho, self.eta_s, self.eta_p, self.xi = fl.rho, fl.eta_s, fl.eta_p, fl.xi
+        self.F = case.drive.F
+        self.scheme = case.scheme
+        self.pos = np.array(pos, dtype=np.float64).reshape(-1, 2)
+        self.radius = np.asarray(radius, dtype=np.float64)
+        self.N = self.pos.shape[0]
+        self.vel = np.zeros_like(self.pos)
+        self.interactions = interactions
+        self.t = 0.0
+        self.nstep = 0
+        shape = (L, L)
+        self.u, self.v, self.p = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+        self._nx, self._ny = np.zeros(shape), np.zeros(shape)
+        self._dx, self._dy = np.zeros(shape), np.zeros(shape)
+        self._gx, self._gy = np.zeros(shape), np.zeros(shape)
+        self._fx, self._fy = np.zeros(shape), np.zeros(shape)
+        self._r = np.zeros(2 * L * L)
+        self._fpart = np.zeros_like(self.pos)
+        self._ftot = np.zeros_like(self.pos)
+        self.prof = Profiles(L, self.radius, self.xi, self.eta_s, self.eta_p)
+        self.prof.update(self._wrapped())
+        self.proj = Projector(L)
+        s = case.solver
+        self.solver = ViscousSolver(L, kind=case.solver_kind, rtol=s.rtol, maxiter=s.maxiter,
+                                    rebuild_eta_change=s.rebuild_eta_change,
+                                    rebuild_iter_factor=s.rebuild_iter_factor)
+        om, om2 = shape_factors(self.radius[0], self.xi)
+        self.Omega0, self.Omega0p = om, om2
+        self.F_eff = om2 / om * self.F
+
+    def _wrapped(self):
+        return np.mod(self.pos, self.L)
+
+    def momentum(self):
+        """Total fluid momentum (rho sum u, rho sum v) over the faces."""
+        return self.rho * self.u.sum(), self.rho * self.v.sum()
+
+    def max_dt(self, cfl, max_disp):
+        """Advective CFL and particle-displacement bounds for the next step."""
+        umax = max(np.abs(self.u).max(), np.abs(self.v).max(), 1e-300)
+        vmax = max(np.abs(self.vel).max(), 1e-300)
+        return min(cfl / umax, max_disp / vmax)
+
+    def step(self, dt):
+        L, rho = self.L, self.rho
+        prof = self.prof
+        u, v, p = self.u, self.v, self.p
+        # 1. forces at R^n
+        if self.interactions is not None:
+            self.interactions.compute(self._wrapped(), self._fpart)
+        self._ftot[:] = self._fpart
+        self._ftot[0, 0] += self.F
+        self._fx.fill(0.0)
+        self._fy.fill(0.0)
+        prof.spread(self._ftot, self._fx, self._fy)
+        self._fx -= self.F / (L * L)
+        # 2. momentum residual
+        advection_faces_to_faces(u, v, self._nx, self._ny)
+        stress_div_faces_to_faces(u, v, prof.eta_c, prof.eta_n, self._dx, self._dy)
+        grad_center_to_faces(p, self._gx, self._gy)
+        _residual(self._nx, self._ny, self._dx, self._dy, self._gx, self._gy,
+                  self._fx, self._fy, rho, self._r)
+        # 3. increment
+        n = L * L
+        if self.scheme == "implicit":
+            dvel = self.solver.solve(prof.eta_c, prof.eta_n, rho, dt, self.eta_p, self._r)
+            iters, kind = self.solver.last_iters, self.solver.last_kind
+        else:
+            dvel = self._r * (dt / rho)
+            iters, kind = 0, "explicit"
+        u += dvel[:n].reshape(L, L)
+        v += dvel[n:].reshape(L, L)
+        # stress that acted in this step (for the probe force decomposition)
+        if self.scheme == "implicit":
+            stress_div_faces_to_faces(u, v, prof.eta_c, prof.eta_n, self._dx, self._dy)
+        # 4. projection, incremental pressure
+        phi = self.proj.project(u, v, dt / rho)
+        p += phi
+        grad_center_to_faces(p, self._gx, self._gy)
+        k0x, k0y = prof.phix[0], prof.phiy[0]
+        o0 = prof.origin[0]
+        fluid_x = _patch_dot(k0x, o0, self._dx) - _patch_dot(k0x, o0, self._gx)
+        fluid_y = _patch_dot(k0y, o0, self._dy) - _patch_dot(k0y, o0, self._gy)
+        solid_x = prof.om2x[0] / prof.omx[0] * self._fpart[0, 0]
+        solid_y = prof.om2y[0] / prof.omy[0] * self._fpart[0, 1]
+        # 5. particles
+        prof.average(u, v, self.vel)
+        self.pos += dt * self.vel
+        prof.update(self._wrapped())
+        self.t += dt
+        self.nstep += 1
+        return StepInfo(self.t, dt, self.pos[0, 0], self.pos[0, 1], self.vel[0, 0],
+                        self.vel[0, 1], fluid_x, fluid_y, solid_x, solid_y, iters, kind)

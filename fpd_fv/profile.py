@@ -1,0 +1,204 @@
+"""Smooth particle profiles on the MAC grid: viscosity, force spreading, velocity average.
+
+Profile of particle i (SPEC section 3, Tanaka & Araki 2000)::
+
+    phi_i(r) = 1/2 [ tanh((a_i - |r - R_i|) / xi) + 1 ]      (minimum-image distance)
+
+sampled analytically at every location it is needed: centres and nodes for the
+viscosity ``eta = eta_s + (eta_p - eta_s) sum_i phi_i``, x-faces and y-faces for the
+coupling.  phi is truncated (set to 0) beyond ``|r - R_i| > a_i + CUT * xi`` where it is
+below 1.2e-7; each particle keeps a square patch of its face samples.
+
+Force spreading and velocity averaging use the same face weights, so that
+
+    sum_faces f_x = F_x exactly     and     V_x = sum phi^x u / sum phi^x,
+
+with ``Omega^x_i = sum_{x-faces} phi_i`` (and likewise for y).  The spread force seen
+back by the particle is ``(Omega'^x_i / Omega^x_i) F_x`` with ``Omega' = sum phi^2``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: profile truncation radius beyond the particle radius, in units of xi
+CUT = 8.0
+
+
+def patch_size(a_max: float, xi: float, L: int) -> int:
+    """Side of the square patch holding every face sample of one particle."""
+    R = a_max + CUT * xi
+    return min(2 * int(math.ceil(R)) + 3, L)
+
+
+@njit(cache=True)
+def _phi(dx, dy, a, xi, rcut):
+    d = math.sqrt(dx * dx + dy * dy)
+    if d > rcut:
+        return 0.0
+    return 0.5 * (math.tanh((a - d) / xi) + 1.0)
+
+
+@njit(cache=True)
+def _minimg(d, L):
+    return d - L * math.floor(d / L + 0.5)
+
+
+@njit(cache=True)
+def build_profile(pos, radius, xi, L, P, sumphi_c, sumphi_n, phix, phiy, origin,
+                  omx, omy, om2x, om2y):
+    """Sample every profile; fill sum phi at centres/nodes and the face patches.
+
+    pos (N, 2), radius (N,), P patch side; outputs sumphi_c, sumphi_n (L, L);
+    phix, phiy (N, P, P) face samples; origin (N, 2) int lattice index of patch [0, 0];
+    omx, omy, om2x, om2y (N,) face sums of phi and phi^2.
+    """
+    N = pos.shape[0]
+    sumphi_c[:, :] = 0.0
+    sumphi_n[:, :] = 0.0
+    h = P // 2 - 1 if P < L else 0
+    for k in range(N):
+        X = pos[k, 0]
+        Y = pos[k, 1]
+        a = radius[k]
+        rcut = a + CUT * xi
+        i0 = int(math.floor(X)) - h
+        j0 = int(math.floor(Y)) - h
+        if P >= L:
+            i0 = 0
+            j0 = 0
+        origin[k, 0] = i0 % L
+        origin[k, 1] = j0 % L
+        sx = 0.0
+        sy = 0.0
+        s2x = 0.0
+        s2y = 0.0
+        for aa in range(P):
+            gi = i0 + aa
+            wi = gi % L
+            dxf = _minimg(gi - X, L)          # x-face, node: x = gi
+            dxc = _minimg(gi + 0.5 - X, L)    # centre, y-face: x = gi + 1/2
+            for bb in range(P):
+                gj = j0 + bb
+                wj = gj % L
+                dyf = _minimg(gj - Y, L)
+                dyc = _minimg(gj + 0.5 - Y, L)
+                px = _phi(dxf, dyc, a, xi, rcut)
+                py = _phi(dxc, dyf, a, xi, rcut)
+                phix[k, aa, bb] = px
+                phiy[k, aa, bb] = py
+                sx += px
+                sy += py
+                s2x += px * px
+                s2y += py * py
+                sumphi_c[wi, wj] += _phi(dxc, dyc, a, xi, rcut)
+                sumphi_n[wi, wj] += _phi(dxf, dyf, a, xi, rcut)
+        omx[k] = sx
+        omy[k] = sy
+        om2x[k] = s2x
+        om2y[k] = s2y
+
+
+@njit(cache=True)
+def spread_forces(force, phix, phiy, origin, omx, omy, fx, fy):
+    """fx += sum_k F_k,x phi^x_k / Omega^x_k (x-faces); likewise fy. Sums are exact."""
+    N, P, _ = phix.shape
+    L = fx.shape[0]
+    for k in range(N):
+        cx = force[k, 0] / omx[k]
+        cy = force[k, 1] / omy[k]
+        i0 = origin[k, 0]
+        j0 = origin[k, 1]
+        for aa in range(P):
+            wi = (i0 + aa) % L
+            for bb in range(P):
+                wj = (j0 + bb) % L
+                fx[wi, wj] += cx * phix[k, aa, bb]
+                fy[wi, wj] += cy * phiy[k, aa, bb]
+
+
+@njit(cache=True)
+def average_faces(u, v, phix, phiy, origin, omx, omy, out):
+    """out[k] = (sum phi^x u / Omega^x, sum phi^y v / Omega^y): the particle velocities."""
+    N, P, _ = phix.shape
+    L = u.shape[0]
+    for k in range(N):
+        sx = 0.0
+        sy = 0.0
+        i0 = origin[k, 0]
+        j0 = origin[k, 1]
+        for aa in range(P):
+            wi = (i0 + aa) % L
+            for bb in range(P):
+                wj = (j0 + bb) % L
+                sx += phix[k, aa, bb] * u[wi, wj]
+                sy += phiy[k, aa, bb] * v[wi, wj]
+        out[k, 0] = sx / omx[k]
+        out[k, 1] = sy / omy[k]
+
+
+def shape_factors(a: float, xi: float, n_offsets: int = 8) -> tuple[float, float]:
+    """Omega = sum phi and Omega' = sum phi^2 on the unit lattice for radius ``a``.
+
+    Averaged over ``n_offsets**2`` sub-lattice positions of the centre, which removes
+    the (small) dependence on where the particle sits in its cell; these are the
+    values used for the mass rho*Omega and the factor Omega'/Omega in F_eff, identical
+    in FPD and RD.
+    """
+    R = a + CUT * xi
+    n = int(math.ceil(R)) + 2
+    g = np.arange(-n, n + 1, dtype=np.float64) + 0.5
+    om = om2 = 0.0
+    for ox in (np.arange(n_offsets) + 0.5) / n_offsets:
+        for oy in (np.arange(n_offsets) + 0.5) / n_offsets:
+            d = np.hypot(g[:, None] - ox, g[None, :] - oy)
+            phi = np.where(d > R, 0.0, 0.5 * (np.tanh((a - d) / xi) + 1.0))
+            om += phi.sum()
+            om2 += (phi * phi).sum()
+    m = n_offsets * n_offsets
+    return om / m, om2 / m
+
+
+class Profiles:
+    """Work arrays and derived fields for N particles on an L x L lattice."""
+
+    def __init__(self, L, radius, xi, eta_s, eta_p):
+        self.L = L
+        self.radius = np.ascontiguousarray(radius, dtype=np.float64)
+        self.xi = float(xi)
+        self.eta_s = float(eta_s)
+        self.eta_p = float(eta_p)
+        N = self.radius.size
+        self.P = patch_size(float(self.radius.max()), xi, L)
+        P = self.P
+        self.sumphi_c = np.zeros((L, L))
+        self.sumphi_n = np.zeros((L, L))
+        self.eta_c = np.zeros((L, L))
+        self.eta_n = np.zeros((L, L))
+        self.phix = np.zeros((N, P, P))
+        self.phiy = np.zeros((N, P, P))
+        self.origin = np.zeros((N, 2), dtype=np.int64)
+        self.omx = np.zeros(N)
+        self.omy = np.zeros(N)
+        self.om2x = np.zeros(N)
+        self.om2y = np.zeros(N)
+
+    def update(self, pos):
+        """Resample every profile at positions ``pos`` (N, 2) and rebuild eta."""
+        build_profile(pos, self.radius, self.xi, self.L, self.P, self.sumphi_c,
+                      self.sumphi_n, self.phix, self.phiy, self.origin, self.omx,
+                      self.omy, self.om2x, self.om2y)
+        d = self.eta_p - self.eta_s
+        np.multiply(self.sumphi_c, d, out=self.eta_c)
+        self.eta_c += self.eta_s
+        np.multiply(self.sumphi_n, d, out=self.eta_n)
+        self.eta_n += self.eta_s
+
+    def spread(self, force, fx, fy):
+        spread_forces(force, self.phix, self.phiy, self.origin, self.omx, self.omy, fx, fy)
+
+    def average(self, u, v, out):
+        average_faces(u, v, self.phix, self.phiy, self.origin, self.omx, self.omy, out)
+        return out

@@ -1,0 +1,249 @@
+"""The implicit variable-viscosity momentum operator and its solver.
+
+The semi-implicit step solves, for the velocity increment ``x = (du, dv)``,
+
+    A x = r,   A = (rho/dt) I - D[eta],
+
+where ``D[eta] w = div[ eta (grad w + grad w^T) ]`` is the MAC stress divergence of
+:func:`fpd_fv.operators.stress_div_faces_to_faces` (eta at centres and nodes).  ``-D``
+is symmetric positive semi-definite (it is ``S^T W S`` with S the strain-rate
+stencils and W the positive viscosities), its null space on the periodic lattice is
+the two uniform translations, so A is symmetric positive definite for dt > 0.
+
+Unknowns are ordered ``[u.ravel(), v.ravel()]`` (C order, index ``i*L + j``).  The CSR
+pattern (9 entries a row, columns sorted) is built once; each step only refills the
+data array from eta, in a Numba kernel.
+
+Solver policy (:class:`ViscousSolver`): CG preconditioned either by the diagonal
+(cheap when rho/dt dominates the viscous part, i.e. small dt) or by a pyamg
+smoothed-aggregation V-cycle whose hierarchy is built once and reused while eta has
+changed by less than ``rebuild_eta_change * eta_p`` anywhere and the iteration count
+stays below ``rebuild_iter_factor`` times the count right after the last build.  On
+reuse only the level-0 matrix is swapped (symmetric Gauss-Seidel smoothers read it at
+call time), which keeps the preconditioner symmetric: pyamg's ``change_solve_matrix``
+would rebuild a forward-sweep smoother and break CG.  The uniform (translation)
+components of the solution are set exactly afterwards, since they are eigenvectors
+of A with eigenvalue rho/dt; that keeps total momentum exact whatever the CG
+tolerance.
+"""
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numba import njit
+
+log = logging.getLogger("fpd_fv")
+
+
+@njit(cache=True)
+def _fill_rows(eta_c, eta_n, alpha, indices, data, write_indices):
+    """Write the 9 (column, value) pairs of each row, sorted by column."""
+    L = eta_c.shape[0]
+    n = L * L
+    cols = np.empty(9, np.int64)
+    vals = np.empty(9, np.float64)
+    for i in range(L):
+        ip = i + 1 if i + 1 < L else 0
+        im = i - 1 if i > 0 else L - 1
+        for j in range(L):
+            jp = j + 1 if j + 1 < L else 0
+            jm = j - 1 if j > 0 else L - 1
+            for comp in range(2):
+                if comp == 0:  # u row at x-face (i, j+1/2)
+                    r = i * L + j
+                    cr, cl = eta_c[i, j], eta_c[im, j]
+                    nt, nb = eta_n[i, jp], eta_n[i, j]
+                    cols[0] = r; vals[0] = alpha + 2.0 * (cr + cl) + nt + nb
+                    cols[1] = ip * L + j; vals[1] = -2.0 * cr
+                    cols[2] = im * L + j; vals[2] = -2.0 * cl
+                    cols[3] = i * L + jp; vals[3] = -nt
+                    cols[4] = i * L + jm; vals[4] = -nb
+                    cols[5] = n + i * L + jp; vals[5] = -nt
+                    cols[6] = n + im * L + jp; vals[6] = nt
+                    cols[7] = n + i * L + j; vals[7] = nb
+                    cols[8] = n + im * L + j; vals[8] = -nb
+                else:  # v row at y-face (i+1/2, j)
+                    r = n + i * L + j
+                    ct, cb = eta_c[i, j], eta_c[i, jm]
+                    nr, nl = eta_n[ip, j], eta_n[i, j]
+                    cols[0] = r; vals[0] = alpha + 2.0 * (ct + cb) + nr + nl
+                    cols[1] = n + ip * L + j; vals[1] = -nr
+                    cols[2] = n + im * L + j; vals[2] = -nl
+                    cols[3] = n + i * L + jp; vals[3] = -2.0 * ct
+                    cols[4] = n + i * L + jm; vals[4] = -2.0 * cb
+                    cols[5] = ip * L + j; vals[5] = -nr
+                    cols[6] = ip * L + jm; vals[6] = nr
+                    cols[7] = i * L + j; vals[7] = nl
+                    cols[8] = i * L + jm; vals[8] = -nl
+                # insertion sort by column (9 entries, all distinct for L >= 3)
+                for a in range(1, 9):
+                    c = cols[a]
+                    w = vals[a]
+                    b = a - 1
+                    while b >= 0 and cols[b] > c:
+                        cols[b + 1] = cols[b]
+                        vals[b + 1] = vals[b]
+                        b -= 1
+                    cols[b + 1] = c
+                    vals[b + 1] = w
+                base = 9 * r
+                for a in range(9):
+                    data[base + a] = vals[a]
+                    if write_indices:
+                        indices[base + a] = cols[a]
+
+
+class ViscousOperator:
+    """CSR matrix ``A = alpha I - D[eta]`` on a fixed pattern, refilled in place.
+
+    Parameters
+    ----------
+    L : int
+        Lattice size (>= 4).
+    """
+
+    def __init__(self, L: int):
+        if L < 4:
+            raise ValueError("ViscousOperator needs L >= 4")
+        self.L = L
+        n = 2 * L * L
+        self.n = n
+        self.indptr = np.arange(0, 9 * n + 1, 9, dtype=np.int64)
+        self.indices = np.empty(9 * n, dtype=np.int64)
+        self.data = np.empty(9 * n)
+        one = np.ones((L, L))
+        _fill_rows(one, one, 1.0, self.indices, self.data, True)
+        self.indices = self.indices.astype(np.int32)
+        self.indptr = self.indptr.astype(np.int32)
+        self.matrix = sp.csr_matrix((self.data, self.indices, self.indptr), shape=(n, n))
+        self.matrix.has_sorted_indices = True
+        self.alpha = None
+
+    def update(self, eta_c: np.ndarray, eta_n: np.ndarray, alpha: float) -> sp.csr_matrix:
+        """Refill A for viscosities ``eta_c``, ``eta_n`` (L, L) and ``alpha = rho/dt``."""
+        _fill_rows(eta_c, eta_n, float(alpha), self.indices, self.matrix.data, False)
+        self.alpha = float(alpha)
+        return self.matrix
+
+
+class ViscousSolver:
+    """Solve ``A x = r`` for the velocity increment; see the module docstring.
+
+    Parameters
+    ----------
+    L : int
+    kind : {"auto", "amg", "jacobi"}
+        "auto" uses Jacobi-CG when ``dt * eta_max / rho <= jacobi_below`` (rho/dt
+        dominates) and AMG-CG otherwise.
+    rtol : float
+        CG tolerance relative to ``|r|``.
+    """
+
+    def __init__(self, L, kind="auto", rtol=1e-8, maxiter=500, rebuild_eta_change=0.05,
+                 rebuild_iter_factor=2.0, jacobi_below=0.5):
+        self.op = ViscousOperator(L)
+        self.kind = kind
+        self.rtol = rtol
+        self.maxiter = maxiter
+        self.rebuild_eta_change = rebuild_eta_change
+        self.rebuild_iter_factor = rebuild_iter_factor
+        self.jacobi_below = jacobi_below
+        self.ml = None
+        self._eta_c_built = None
+        self._eta_n_built = None
+        self._alpha_built = None
+        self._iters_after_build = None
+        self.n_builds = 0
+        self.n_solves = 0
+        self.total_iters = 0
+        self.last_iters = 0
+        self.last_kind = None
+        self._force_rebuild = False
+
+    # -- policy ---------------------------------------------------------------
+    def choose(self, dt, rho, eta_max):
+        if self.kind != "auto":
+            return self.kind
+        return "jacobi" if dt * eta_max / rho <= self.jacobi_below else "amg"
+
+    def _needs_rebuild(self, eta_c, eta_n, alpha, eta_p):
+        if self.ml is None or self._force_rebuild:
+            return "first build" if self.ml is None else "iteration count"
+        if not np.isclose(alpha, self._alpha_built, rtol=0.25):
+            return "dt changed"
+        tol = self.rebuild_eta_change * eta_p
+        if (np.max(np.abs(eta_c - self._eta_c_built)) > tol
+                or np.max(np.abs(eta_n - self._eta_n_built)) > tol):
+            return "eta changed"
+        return None
+
+    def _build(self, A, eta_c, eta_n, alpha, reason):
+        import pyamg
+
+        B = np.zeros((A.shape[0], 2))
+        half = A.shape[0] // 2
+        B[:half, 0] = 1.0
+        B[half:, 1] = 1.0
+        smoother = ("gauss_seidel", {"sweep": "symmetric", "iterations": 1})
+        self.ml = pyamg.smoothed_aggregation_solver(
+            A.copy(), B=B, symmetry="symmetric", strength="symmetric",
+            presmoother=smoother, postsmoother=smoother, max_coarse=200)
+        self._eta_c_built = eta_c.copy()
+        self._eta_n_built = eta_n.copy()
+        self._alpha_built = alpha
+        self._iters_after_build = None
+        self._force_rebuild = False
+        self.n_builds += 1
+        log.debug("AMG hierarchy built (%s): %d levels", reason, len(self.ml.levels))
+
+    # -- solve ----------------------------------------------------------------
+    def solve(self, eta_c, eta_n, rho, dt, eta_p, r):
+        """Return x solving ``(rho/dt - D[eta]) x = r`` (r, x: flat arrays of 2 L^2)."""
+        alpha = rho / dt
+        A = self.op.update(eta_c, eta_n, alpha)
+        kind = self.choose(dt, rho, max(eta_c.max(), eta_n.max()))
+        self.last_kind = kind
+        if kind == "amg":
+            reason = self._needs_rebuild(eta_c, eta_n, alpha, eta_p)
+            if reason:
+                self._build(A, eta_c, eta_n, alpha, reason)
+            else:
+                self.ml.levels[0].A = A
+            M = self.ml.aspreconditioner(cycle="V")
+        else:
+            M = sp.diags(1.0 / A.diagonal())
+        rnorm = np.linalg.norm(r)
+        if rnorm == 0.0:
+            x = np.zeros_like(r)
+            it = 0
+        else:
+            count = [0]
+
+            def cb(_):
+                count[0] += 1
+
+            x, info = spla.cg(A, r, x0=np.zeros_like(r), rtol=self.rtol, atol=0.0,
+                              maxiter=self.maxiter, M=M, callback=cb)
+            it = count[0]
+            if info != 0:
+                res = np.linalg.norm(r - A @ x) / rnorm
+                log.warning("viscous CG (%s) stopped after %d iterations, |res|/|r| = %.2e",
+                            kind, it, res)
+                if kind == "amg":
+                    self._force_rebuild = True
+        # exact translation modes: mean(A x) = alpha mean(x) since D sums to zero
+        half = r.size // 2
+        x[:half] += r[:half].mean() / alpha - x[:half].mean()
+        x[half:] += r[half:].mean() / alpha - x[half:].mean()
+        if kind == "amg":
+            if self._iters_after_build is None:
+                self._iters_after_build = max(it, 1)
+            elif it > self.rebuild_iter_factor * self._iters_after_build:
+                self._force_rebuild = True
+        self.n_solves += 1
+        self.total_iters += it
+        self.last_iters = it
+        return x
