@@ -28,7 +28,7 @@ Particles are sorted into nc × nc square cells of side L/nc ≥ r_cut_max (the 
 cutoff, 2 a_max c) by a counting sort, and each pair is visited once: within a cell
 (j after i in cell order) and with the four "forward" neighbour cells (+1,−1), (+1,0),
 (+1,+1), (0,+1).  With nc < 3 these neighbour cells are not distinct (periodic images
-of one another), so the kernel falls back to all pairs i < j.
+of one another), so all particles go into a single cell and every pair i < j is visited.
 
 Kernels (:func:`build_cells`, :func:`pair_kernel`) are pure ``@njit`` functions writing
 into arrays they are given; :class:`CellList` owns the work arrays and is meant to be built
@@ -111,17 +111,9 @@ def build_cells(pos, L, nc, cell_of, cell_start, cursor, order):
         cursor[c] += 1
 
 
-@njit(cache=True, inline="always")
-def _pair(kind, i, j, dx, dy, sig, eps, cutoff, force, stress, want_stress,
-          pair_i, pair_j, pair_f, npairs, diag):
-    """Add pair (i, j), R^ij = (dx, dy) minimum image, if it interacts.
-
-    Returns (U_ij, npairs); U_ij = 0 and npairs unchanged when it does not.
-    """
-    r2 = dx * dx + dy * dy
-    rc = cutoff * sig
-    if r2 >= rc * rc:
-        return 0.0, npairs
+@njit(cache=True)
+def _pair_scalar(kind, r2, sig, eps):
+    """(U, f) of one pair at squared distance r2 < (c σ)², with F^ij = f R^ij."""
     if kind == SOFT36:
         x = sig * sig / r2
         x2 = x * x
@@ -129,48 +121,12 @@ def _pair(kind, i, j, dx, dy, sig, eps, cutoff, force, stress, want_stress,
         x8 = x4 * x4
         x16 = x8 * x8
         u = eps * x16 * x2
-        fr = 36.0 * u / r2  # F^ij = fr R^ij
-    else:
-        if r2 == 0.0:  # coincident centres: no direction (measure zero at random)
-            return 0.0, npairs
-        r = np.sqrt(r2)
-        h = sig - r
-        u = 0.5 * h * h
-        fr = h / r
-    if r2 < sig * sig:
-        ov = 1.0 - np.sqrt(r2) / sig
-        if ov > diag[0]:
-            diag[0] = ov
-    fx = fr * dx
-    fy = fr * dy
-    force[i, 0] += fx
-    force[i, 1] += fy
-    force[j, 0] -= fx
-    force[j, 1] -= fy
-    if want_stress:
-        sxx = 0.5 * fx * dx
-        sxy = 0.5 * fx * dy
-        syy = 0.5 * fy * dy
-        stress[i, 0, 0] += sxx
-        stress[i, 0, 1] += sxy
-        stress[i, 1, 0] += sxy
-        stress[i, 1, 1] += syy
-        stress[j, 0, 0] += sxx
-        stress[j, 0, 1] += sxy
-        stress[j, 1, 0] += sxy
-        stress[j, 1, 1] += syy
-    if npairs < pair_i.shape[0]:
-        if i < j:
-            pair_i[npairs] = i
-            pair_j[npairs] = j
-            pair_f[npairs, 0] = fx
-            pair_f[npairs, 1] = fy
-        else:
-            pair_i[npairs] = j
-            pair_j[npairs] = i
-            pair_f[npairs, 0] = -fx
-            pair_f[npairs, 1] = -fy
-    return u, npairs + 1
+        return u, 36.0 * u / r2
+    if r2 == 0.0:  # coincident centres: no direction (measure zero at random)
+        return 0.0, 0.0
+    r = np.sqrt(r2)
+    h = sig - r
+    return 0.5 * h * h, h / r
 
 
 @njit(cache=True)
@@ -179,12 +135,15 @@ def pair_kernel(kind, pos, radius, L, eps, cutoff, nc, cell_start, order, offset
     """One pass over interacting pairs.
 
     Inputs: kind (SOFT36 or HARMONIC), pos [N, 2], radius [N], box side L, ε, cutoff
-    factor c, cells from :func:`build_cells` (ignored when nc < 3: all pairs), offsets [4, 2].
+    factor c, cells from :func:`build_cells` with nc = 1 (a single cell: all pairs i < j)
+    or nc ≥ 3 (half shell of ``offsets`` [4, 2]); nc = 2 is refused.
     Outputs (overwritten): force [N, 2]; stress [N, 2, 2] if want_stress; the first
     len(pair_i) interacting pairs in pair_i, pair_j [M] (i < j) and pair_f [M, 2] (force
     on pair_i from pair_j); diag[0] = largest overlap max(0, 1 − R/σ).
     Returns (total potential energy, number of interacting pairs).
     """
+    if nc == 2:
+        raise ValueError("nc = 2 double counts periodic neighbours; build with nc = 1")
     n = pos.shape[0]
     for i in range(n):
         force[i, 0] = 0.0
@@ -194,56 +153,78 @@ def pair_kernel(kind, pos, radius, L, eps, cutoff, nc, cell_start, order, offset
             for a in range(2):
                 for b in range(2):
                     stress[i, a, b] = 0.0
-    diag[0] = 0.0
+    n_off = offsets.shape[0] if nc >= 3 else 0
+    cap = pair_i.shape[0]
+    max_ov = 0.0
     energy = 0.0
     npairs = 0
-    if nc < 3:
-        for i in range(n):
-            for j in range(i + 1, n):
-                dx = pos[i, 0] - pos[j, 0]
-                dy = pos[i, 1] - pos[j, 1]
-                dx -= L * np.floor(dx / L + 0.5)
-                dy -= L * np.floor(dy / L + 0.5)
-                u, npairs = _pair(kind, i, j, dx, dy, radius[i] + radius[j], eps, cutoff,
-                                  force, stress, want_stress, pair_i, pair_j, pair_f,
-                                  npairs, diag)
-                energy += u
-        return energy, npairs
     for cx in range(nc):
         for cy in range(nc):
             c = cx * nc + cy
             c0 = cell_start[c]
             c1 = cell_start[c + 1]
-            for a in range(c0, c1):
-                i = order[a]
-                for b in range(a + 1, c1):
-                    j = order[b]
-                    dx = pos[i, 0] - pos[j, 0]
-                    dy = pos[i, 1] - pos[j, 1]
-                    dx -= L * np.floor(dx / L + 0.5)
-                    dy -= L * np.floor(dy / L + 0.5)
-                    u, npairs = _pair(kind, i, j, dx, dy, radius[i] + radius[j], eps,
-                                      cutoff, force, stress, want_stress, pair_i, pair_j,
-                                      pair_f, npairs, diag)
-                    energy += u
-            for k in range(offsets.shape[0]):
-                nx = (cx + offsets[k, 0] + nc) % nc
-                ny = (cy + offsets[k, 1] + nc) % nc
-                d = nx * nc + ny
+            for k in range(n_off + 1):
+                if k == 0:  # own cell, j after i
+                    d = c
+                else:
+                    d = ((cx + offsets[k - 1, 0] + nc) % nc) * nc \
+                        + (cy + offsets[k - 1, 1] + nc) % nc
                 d0 = cell_start[d]
                 d1 = cell_start[d + 1]
                 for a in range(c0, c1):
                     i = order[a]
-                    for b in range(d0, d1):
+                    xi = pos[i, 0]
+                    yi = pos[i, 1]
+                    ri = radius[i]
+                    for b in range(a + 1 if k == 0 else d0, d1):
                         j = order[b]
-                        dx = pos[i, 0] - pos[j, 0]
-                        dy = pos[i, 1] - pos[j, 1]
+                        dx = xi - pos[j, 0]
+                        dy = yi - pos[j, 1]
                         dx -= L * np.floor(dx / L + 0.5)
                         dy -= L * np.floor(dy / L + 0.5)
-                        u, npairs = _pair(kind, i, j, dx, dy, radius[i] + radius[j], eps,
-                                          cutoff, force, stress, want_stress, pair_i,
-                                          pair_j, pair_f, npairs, diag)
+                        r2 = dx * dx + dy * dy
+                        sig = ri + radius[j]
+                        rc = cutoff * sig
+                        if r2 >= rc * rc:
+                            continue
+                        u, fr = _pair_scalar(kind, r2, sig, eps)
                         energy += u
+                        if r2 < sig * sig:
+                            ov = 1.0 - np.sqrt(r2) / sig
+                            if ov > max_ov:
+                                max_ov = ov
+                        fx = fr * dx
+                        fy = fr * dy
+                        force[i, 0] += fx
+                        force[i, 1] += fy
+                        force[j, 0] -= fx
+                        force[j, 1] -= fy
+                        if want_stress:
+                            # ½ F^ij ⊗ R^ij goes to both i and j
+                            sxx = 0.5 * fx * dx
+                            sxy = 0.5 * fx * dy
+                            syy = 0.5 * fy * dy
+                            stress[i, 0, 0] += sxx
+                            stress[i, 0, 1] += sxy
+                            stress[i, 1, 0] += sxy
+                            stress[i, 1, 1] += syy
+                            stress[j, 0, 0] += sxx
+                            stress[j, 0, 1] += sxy
+                            stress[j, 1, 0] += sxy
+                            stress[j, 1, 1] += syy
+                        if npairs < cap:
+                            if i < j:
+                                pair_i[npairs] = i
+                                pair_j[npairs] = j
+                                pair_f[npairs, 0] = fx
+                                pair_f[npairs, 1] = fy
+                            else:
+                                pair_i[npairs] = j
+                                pair_j[npairs] = i
+                                pair_f[npairs, 0] = -fx
+                                pair_f[npairs, 1] = -fy
+                        npairs += 1
+    diag[0] = max_ov
     return energy, npairs
 
 
@@ -308,7 +289,8 @@ class CellList:
         self.r_cut_max = r_cut_max
         self.nc = nc
         self.all_pairs = nc < 3
-        ncell = nc * nc if not self.all_pairs else 1
+        self.nc_cells = 1 if self.all_pairs else nc  # cells per side actually built
+        ncell = self.nc_cells ** 2
         self._cell_start = np.zeros(ncell + 1, dtype=np.int64)
         self._cursor = np.zeros(ncell, dtype=np.int64)
         self._n = -1
@@ -339,14 +321,13 @@ class CellList:
             self._cell_of = np.empty(n, dtype=np.int64)
             self._n = n
             self.reallocations += 1
-        if not self.all_pairs:
-            build_cells(pos, self.L, self.nc, self._cell_of, self._cell_start, self._cursor,
-                        self._order)
+        build_cells(pos, self.L, self.nc_cells, self._cell_of, self._cell_start,
+                    self._cursor, self._order)
 
     def _run(self, kind, pos, radius, epsilon, cutoff, force, stress, pair_i, pair_j, pair_f):
         want_stress = stress is not None
         energy, npairs = pair_kernel(kind, pos, radius, self.L, float(epsilon), float(cutoff),
-                                     self.nc, self._cell_start, self._order, _OFFSETS,
+                                     self.nc_cells, self._cell_start, self._order, _OFFSETS,
                                      force, stress if want_stress else _EMPTY_S, want_stress,
                                      pair_i, pair_j, pair_f, self._diag)
         self.last_max_overlap = float(self._diag[0])

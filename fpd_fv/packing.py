@@ -73,8 +73,7 @@ class PackingInfo:
 @njit(cache=True)
 def _forces(pos, radius, L, nc, cell_of, cell_start, cursor, order, offsets, force, diag,
             no_stress, no_i, no_f):
-    if nc >= 3:
-        build_cells(pos, L, nc, cell_of, cell_start, cursor, order)
+    build_cells(pos, L, nc, cell_of, cell_start, cursor, order)
     energy, _ = pair_kernel(HARMONIC, pos, radius, L, 1.0, 1.0, nc, cell_start, order,
                             offsets, force, no_stress, False, no_i, no_i, no_f, diag)
     return energy
@@ -192,7 +191,7 @@ def random_packing(L, radius, seed, max_overlap=0.02, *, n_stages=8, max_iter=20
         rad_s = s * radius
         cl = CellList(L, 2.0 * float(rad_s.max()))
         cl._prepare(pos, rad_s, 1.0)  # allocates the work arrays
-        it, energy = fire_relax(pos, rad_s, L, cl.nc, cl._cell_of, cl._cell_start,
+        it, energy = fire_relax(pos, rad_s, L, cl.nc_cells, cl._cell_of, cl._cell_start,
                                 cl._cursor, cl._order, _OFFSETS, float(max_overlap),
                                 int(max_iter), vel, force, diag)
         stage_iters.append(int(it))

@@ -131,7 +131,7 @@ BAD = [
     ("[system]\nL = 32\n[fluid]\nxi = 2.0\n", ["[system] L = 32", "xi"]),
     ("system = 5\n", ["system = 5", "must be a table [system]"]),
     ('[system]\nL = 64\nmethod = "rd"\n', ["[system] method", "before the first [table]"]),
-    ("[run]\ndt_init = 2.0\n", ["[run] dt_init", "dt_max"]),
+    ("[run]\ndt_init = 5.0\n", ["[run] dt_init", "dt_max"]),
     ('[method]\nscheme = "explicit"\n[run]\ndt = 0.01\n', ["[run] dt = 0.01", "explicit"]),
 ]
 

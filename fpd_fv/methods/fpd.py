@@ -30,8 +30,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..operators import advection_faces_to_faces, grad_center_to_faces, stress_div_faces_to_faces
-from ..poisson import Projector
+from ..fluid import Fluid
 from ..profile import Profiles, shape_factors
 from ..viscous import ViscousSolver
 from . import StepInfo, register
@@ -48,17 +47,6 @@ def _patch_dot(phi, origin, field):
         for b in range(P):
             s += phi[a, b] * field[wi, (origin[1] + b) % L]
     return s
-
-
-@njit(cache=True)
-def _residual(nx, ny, dx, dy, gx, gy, fx, fy, rho, out):
-    """out = [-rho n + D v - grad p + f] flattened as [x-faces, y-faces]."""
-    L = nx.shape[0]
-    n = L * L
-    for i in range(L):
-        for j in range(L):
-            out[i * L + j] = -rho * nx[i, j] + dx[i, j] - gx[i, j] + fx[i, j]
-            out[n + i * L + j] = -rho * ny[i, j] + dy[i, j] - gy[i, j] + fy[i, j]
 
 
 @register("fpd")
@@ -88,22 +76,16 @@ class FPD:
         self.interactions = interactions
         self.t = 0.0
         self.nstep = 0
-        shape = (L, L)
-        self.u, self.v, self.p = np.zeros(shape), np.zeros(shape), np.zeros(shape)
-        self._nx, self._ny = np.zeros(shape), np.zeros(shape)
-        self._dx, self._dy = np.zeros(shape), np.zeros(shape)
-        self._gx, self._gy = np.zeros(shape), np.zeros(shape)
-        self._fx, self._fy = np.zeros(shape), np.zeros(shape)
-        self._r = np.zeros(2 * L * L)
         self._fpart = np.zeros_like(self.pos)
         self._ftot = np.zeros_like(self.pos)
         self.prof = Profiles(L, self.radius, self.xi, self.eta_s, self.eta_p)
         self.prof.update(self._wrapped())
-        self.proj = Projector(L)
         s = case.solver
         self.solver = ViscousSolver(L, kind=case.solver_kind, rtol=s.rtol, maxiter=s.maxiter,
                                     rebuild_eta_change=s.rebuild_eta_change,
                                     rebuild_iter_factor=s.rebuild_iter_factor)
+        self.fluid = Fluid(L, self.rho, self.scheme, self.solver)
+        self._fx, self._fy = np.zeros((L, L)), np.zeros((L, L))
         om, om2 = shape_factors(self.radius[0], self.xi)
         self.Omega0, self.Omega0p = om, om2
         self.F_eff = om2 / om * self.F
@@ -113,19 +95,18 @@ class FPD:
 
     def momentum(self):
         """Total fluid momentum (rho sum u, rho sum v) over the faces."""
-        return self.rho * self.u.sum(), self.rho * self.v.sum()
+        return self.fluid.momentum()
 
     def max_dt(self, cfl, max_disp):
         """Advective CFL and particle-displacement bounds for the next step."""
-        umax = max(np.abs(self.u).max(), np.abs(self.v).max(), 1e-300)
+        umax = max(self.fluid.max_speed(), 1e-300)
         vmax = max(np.abs(self.vel).max(), 1e-300)
         return min(cfl / umax, max_disp / vmax)
 
     def step(self, dt):
-        L, rho = self.L, self.rho
-        prof = self.prof
-        u, v, p = self.u, self.v, self.p
-        # 1. forces at R^n
+        L = self.L
+        prof, fl = self.prof, self.fluid
+        # 1. forces at R^n, spread; uniform counter force
         if self.interactions is not None:
             self.interactions.compute(self._wrapped(), self._fpart)
         self._ftot[:] = self._fpart
@@ -134,40 +115,19 @@ class FPD:
         self._fy.fill(0.0)
         prof.spread(self._ftot, self._fx, self._fy)
         self._fx -= self.F / (L * L)
-        # 2. momentum residual
-        advection_faces_to_faces(u, v, self._nx, self._ny)
-        stress_div_faces_to_faces(u, v, prof.eta_c, prof.eta_n, self._dx, self._dy)
-        grad_center_to_faces(p, self._gx, self._gy)
-        _residual(self._nx, self._ny, self._dx, self._dy, self._gx, self._gy,
-                  self._fx, self._fy, rho, self._r)
-        # 3. increment
-        n = L * L
-        if self.scheme == "implicit":
-            dvel = self.solver.solve(prof.eta_c, prof.eta_n, rho, dt, self.eta_p, self._r)
-            iters, kind = self.solver.last_iters, self.solver.last_kind
-        else:
-            dvel = self._r * (dt / rho)
-            iters, kind = 0, "explicit"
-        u += dvel[:n].reshape(L, L)
-        v += dvel[n:].reshape(L, L)
-        # stress that acted in this step (for the probe force decomposition)
-        if self.scheme == "implicit":
-            stress_div_faces_to_faces(u, v, prof.eta_c, prof.eta_n, self._dx, self._dy)
-        # 4. projection, incremental pressure
-        phi = self.proj.project(u, v, dt / rho)
-        p += phi
-        grad_center_to_faces(p, self._gx, self._gy)
-        k0x, k0y = prof.phix[0], prof.phiy[0]
-        o0 = prof.origin[0]
-        fluid_x = _patch_dot(k0x, o0, self._dx) - _patch_dot(k0x, o0, self._gx)
-        fluid_y = _patch_dot(k0y, o0, self._dy) - _patch_dot(k0y, o0, self._gy)
+        # 2.-4. fluid step with eta at R^n
+        fl.step(dt, prof.eta_c, prof.eta_n, self._fx, self._fy, self.eta_p)
+        k0x, k0y, o0 = prof.phix[0], prof.phiy[0], prof.origin[0]
+        fluid_x = _patch_dot(k0x, o0, fl.dx) - _patch_dot(k0x, o0, fl.gx)
+        fluid_y = _patch_dot(k0y, o0, fl.dy) - _patch_dot(k0y, o0, fl.gy)
         solid_x = prof.om2x[0] / prof.omx[0] * self._fpart[0, 0]
         solid_y = prof.om2y[0] / prof.omy[0] * self._fpart[0, 1]
-        # 5. particles
-        prof.average(u, v, self.vel)
+        # 5. particles move with the new velocity averaged over their profiles
+        prof.average(fl.u, fl.v, self.vel)
         self.pos += dt * self.vel
         prof.update(self._wrapped())
         self.t += dt
         self.nstep += 1
         return StepInfo(self.t, dt, self.pos[0, 0], self.pos[0, 1], self.vel[0, 0],
-                        self.vel[0, 1], fluid_x, fluid_y, solid_x, solid_y, iters, kind)
+                        self.vel[0, 1], fluid_x, fluid_y, solid_x, solid_y,
+                        fl.last_iters, fl.last_kind)
