@@ -162,3 +162,17 @@ def test_single_particle_and_no_contacts():
     far = np.array([[10.0, 10.0], [60.0, 60.0]])
     res = pair_forces(far, np.array([A_RADIUS, B_RADIUS]), 128.0)
     assert res.energy == 0 and np.all(res.force == 0)
+
+
+def test_pair_list_grows_its_buffer():
+    # A long cutoff gives ~20 pairs per particle, beyond the first guess of 8 N.
+    L, cutoff = 256.0, 4.0
+    pos, radius = lattice_config(L, 15, 10)
+    pairs = pair_list(pos, radius, L, cutoff=cutoff)
+    assert len(pairs) > 8 * len(radius) + 16
+    slow = pair_forces_bruteforce(pos, radius, L, cutoff=cutoff)
+    force = np.zeros_like(pos)
+    np.add.at(force, pairs.i, pairs.force)
+    np.add.at(force, pairs.j, -pairs.force)
+    np.testing.assert_allclose(force, slow.force, rtol=1e-12,
+                               atol=1e-12 * np.abs(slow.force).max())
