@@ -128,6 +128,8 @@ def run_case(case, outdir, progress=None):
         "dt_max": dt_max_used,
         "C_D": drag.C_D,
         "C_D_err": drag.C_D_err,
+        "C_D_hydro": (case.drive.F / drag.V_mean) if drag.C_D is not None else None,
+        "C_D_hydro_err": (drag.C_D_err * m.Omega0 / m.Omega0p) if drag.C_D is not None else None,
         "V_mean": drag.V_mean,
         "V_err": drag.V_err,
         "t_average_start": drag.t_start,

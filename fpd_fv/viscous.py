@@ -142,7 +142,7 @@ class ViscousSolver:
         CG tolerance relative to ``|r|``.
     """
 
-    def __init__(self, L, kind="auto", rtol=1e-8, maxiter=500, rebuild_eta_change=0.05,
+    def __init__(self, L, kind="auto", rtol=1e-6, maxiter=500, rebuild_eta_change=0.3,
                  rebuild_iter_factor=2.0, jacobi_below=0.5):
         self.op = ViscousOperator(L)
         self.kind = kind

@@ -1,0 +1,96 @@
+"""Single-particle drag against Hasimoto / Sangani-Acrivos (SPEC section 6)."""
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+
+from fpd_fv.config import Case
+from fpd_fv.simulation import run_case
+
+LAMBDA = 1.3105
+
+
+def hasimoto(L, a):
+    """Drag per length / (eta U) of a square array of cylinders, radius a, period L."""
+    c = math.pi * a * a / L ** 2
+    return 4 * math.pi / (math.log(L / a) - LAMBDA + c - 0.887 * c ** 2 + 2.038 * c ** 3)
+
+
+def stokes_drag(tmp_path, L, probe, F=5e-4, t_end=30000.0):
+    """Steady Stokes drag of a lone probe: tiny F, huge dt (the steady Stokes limit)."""
+    c = Case.from_dict({"method": "fpd", "system": {"L": L, "probe": probe},
+                        "drive": {"F": F},
+                        "run": {"t_end": t_end, "dt_max": 2000.0, "transient": 0.5}})
+    out = tmp_path / f"{L}{probe}{F}"
+    out.mkdir()
+    return run_case(c, out)
+
+
+def fit_radius(Ls, C, a):
+    """One effective hydrodynamic radius a_h fitted to C(L) (relative least squares)."""
+    res = minimize_scalar(lambda ah: sum((hasimoto(L, ah) / c - 1) ** 2 for L, c in zip(Ls, C)),
+                          bounds=(0.5 * a, 2.0 * a), method="bounded")
+    return res.x
+
+
+def check_hasimoto(tmp_path, Ls, probe):
+    runs = [stokes_drag(tmp_path, L, probe) for L in Ls]
+    a = runs[0]["a_probe"]
+    # the law is for the total force exerted on the fluid, F, over the probe velocity;
+    # the SPEC's C_D = F_eff / V is this times Omega'/Omega (an L-independent factor)
+    C = [r["C_D_hydro"] for r in runs]
+    for r in runs:
+        assert r["C_D"] == pytest.approx(r["C_D_hydro"] * r["Omega2_probe"] / r["Omega_probe"],
+                                         rel=1e-12)
+        assert abs(r["steady_drift"]) < 1e-3
+    ah = fit_radius(Ls, C, a)
+    dev = [hasimoto(L, ah) / c - 1 for L, c in zip(Ls, C)]
+    assert max(abs(d) for d in dev) < 0.02, (ah / a, dev)
+    # a diffuse, finitely viscous edge makes the particle look bigger, by ~1.5 xi
+    assert 1.0 < ah / a < 1.35
+    return ah, dev
+
+
+@pytest.mark.parametrize("probe", ["A", "B"])
+def test_single_particle_follows_hasimoto_law(tmp_path, probe):
+    check_hasimoto(tmp_path, [64, 128], probe)
+
+
+def test_stokes_regime_inertia_negligible(tmp_path):
+    # the drag is independent of F in the Stokes regime: inertia is negligible there
+    a = stokes_drag(tmp_path, 64, "A", F=5e-4)
+    b = stokes_drag(tmp_path, 64, "A", F=5e-5)
+    assert a["C_D"] == pytest.approx(b["C_D"], rel=1e-3)
+
+
+def test_halving_default_dt_changes_drag_little(tmp_path):
+    def run(**r):
+        c = Case.from_dict({"method": "fpd", "system": {"L": 64}, "drive": {"F": 0.5},
+                            "run": {"t_end": 1500.0, **r}})
+        out = tmp_path / str(len(list(tmp_path.iterdir())))
+        out.mkdir()
+        return run_case(c, out)
+
+    ref = run()
+    half = run(dt_max=ref["dt_max"] / 2, max_disp=0.05)
+    assert half["dt_max"] == pytest.approx(ref["dt_max"] / 2)
+    assert half["C_D"] == pytest.approx(ref["C_D"], rel=0.005)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("probe", ["A", "B"])
+def test_single_particle_follows_hasimoto_law_to_L256(tmp_path, probe):
+    check_hasimoto(tmp_path, [64, 128, 256], probe)
+
+
+@pytest.mark.slow
+def test_default_scheme_matches_explicit_steady_drag(tmp_path):
+    def run(scheme):
+        c = Case.from_dict({"method": {"name": "fpd", "scheme": scheme},
+                            "system": {"L": 64}, "drive": {"F": 0.5}, "run": {"t_end": 1500.0}})
+        out = tmp_path / scheme
+        out.mkdir()
+        return run_case(c, out)
+
+    assert run("implicit")["C_D"] == pytest.approx(run("explicit")["C_D"], rel=0.01)
