@@ -115,6 +115,16 @@ def run_command(argv: list[str]) -> int:
     except ImportError as exc:
         error(f"cannot load the solver ({exc})")
         return EXIT_FAILED
+    try:  # what this version cannot run is refused before anything is written
+        from fpd_fv.simulation import check_supported
+    except ImportError:
+        check_supported = None
+    if check_supported is not None:
+        try:
+            check_supported(case)
+        except CaseError as exc:
+            error(str(exc))
+            return EXIT_USAGE
 
     if args.overwrite and outdir.exists():
         shutil.rmtree(outdir)

@@ -30,6 +30,21 @@ class BlowUp(RuntimeError):
     """Non-finite or runaway state; the message names the step, time and quantity."""
 
 
+def check_supported(case):
+    """Raise CaseError for a valid case that this version cannot run yet."""
+    from .config import CaseError
+    from .methods import METHODS, get_method
+
+    try:
+        get_method(case.method)
+    except KeyError:
+        raise CaseError(f'case.toml: method = "{case.method}": not available in fpd_fv '
+                        f'{__version__} yet (allowed now: {", ".join(sorted(METHODS))})') from None
+    if case.system.phi != 0.0:
+        raise CaseError(f"case.toml: [system] phi = {case.system.phi}: host particles are not "
+                        f"available in fpd_fv {__version__} yet (allowed now: phi = 0.0)")
+
+
 def initial_state(case):
     """Positions (N, 2) and radii (N,) of the start; particle 0 is the probe."""
     L = case.system.L
@@ -38,7 +53,7 @@ def initial_state(case):
         return np.array([[0.5 * L, 0.5 * L]]), np.array([a_probe]), {"N_A": int(case.system.probe == "A"),
                                                                      "N_B": int(case.system.probe == "B"),
                                                                      "phi": math.pi * a_probe ** 2 / L ** 2}
-    raise NotImplementedError("host particles (phi > 0) arrive with the many-particle work")
+    raise AssertionError("unsupported case; call check_supported first")
 
 
 def fixed_dt(case):
@@ -52,6 +67,7 @@ def fixed_dt(case):
 def run_case(case, outdir, progress=None):
     """Run ``case`` to ``t_end``; write ``probe.nc`` into ``outdir``; return the summary."""
     wall0 = time.perf_counter()
+    check_supported(case)
     pos, radius, counts = initial_state(case)
     Method = get_method(case.method)
     m = Method(case, pos, radius)

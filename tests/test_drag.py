@@ -21,7 +21,8 @@ def stokes_drag(tmp_path, L, probe, F=5e-4, t_end=30000.0):
     """Steady Stokes drag of a lone probe: tiny F, huge dt (the steady Stokes limit)."""
     c = Case.from_dict({"method": "fpd", "system": {"L": L, "probe": probe},
                         "drive": {"F": F},
-                        "run": {"t_end": t_end, "dt_max": 2000.0, "transient": 0.5}})
+                        "run": {"t_end": t_end, "dt_init": 50.0, "dt_max": 2000.0,
+                                "transient": 0.5}})
     out = tmp_path / f"{L}{probe}{F}"
     out.mkdir()
     return run_case(c, out)
@@ -58,9 +59,10 @@ def test_single_particle_follows_hasimoto_law(tmp_path, probe):
 
 
 def test_stokes_regime_inertia_negligible(tmp_path):
-    # the drag is independent of F in the Stokes regime: inertia is negligible there
+    # the drag does not change when F (and with it the Reynolds number) grows 4x
+    # from the F used for the Hasimoto checks: inertia is negligible there
     a = stokes_drag(tmp_path, 64, "A", F=5e-4)
-    b = stokes_drag(tmp_path, 64, "A", F=5e-5)
+    b = stokes_drag(tmp_path, 64, "A", F=2e-3)
     assert a["C_D"] == pytest.approx(b["C_D"], rel=1e-3)
 
 

@@ -58,8 +58,9 @@ def test_profile_matches_its_definition_and_shape_factors():
     om, om2 = shape_factors(8.96, 1.0)
     # the sum depends on the sub-lattice position only at the 2e-6 level
     assert prof.omx[0] == pytest.approx(om, rel=1e-5)
-    # Omega ~ pi a^2 (1 + pi^2 xi^2 / (3 a^2)), Omega - Omega' ~ pi a xi for a >> xi
-    assert om == pytest.approx(np.pi * 8.96 ** 2 * (1 + np.pi ** 2 / (3 * 8.96 ** 2)), rel=1e-4)
+    # Sommerfeld expansion of the tanh (Fermi) profile: Omega = pi a^2 + pi^3 xi^2 / 12,
+    # and Omega - Omega' ~ pi a xi for a >> xi
+    assert om == pytest.approx(np.pi * 8.96 ** 2 + np.pi ** 3 / 12, rel=1e-6)
     assert (om - om2) / (np.pi * 8.96) == pytest.approx(1.0, abs=0.02)
 
 

@@ -45,7 +45,4 @@ def get_method(name):
     # import for registration side effects
     from . import fpd  # noqa: F401
 
-    try:
-        return METHODS[name]
-    except KeyError:
-        raise ValueError(f"unknown method {name!r}; allowed: {sorted(METHODS)}") from None
+    return METHODS[name]  # KeyError for a method that is not registered
