@@ -246,7 +246,7 @@ _SECTIONS: dict[str, tuple[type, tuple[_Key, ...]]] = {
         _Key("log_every", "int", 50, lo=1),
     )),
     "solver": (Solver, (
-        _Key("rtol", "float", 1e-6, lo=0.0, lo_open=True, hi=1e-2),
+        _Key("rtol", "float", 1e-5, lo=0.0, lo_open=True, hi=1e-2),
         _Key("maxiter", "int", 500, lo=1),
         _Key("rebuild_eta_change", "float", 0.3, **_POS),
         _Key("rebuild_iter_factor", "float", 2.0, lo=1.0, lo_open=True),

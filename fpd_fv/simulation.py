@@ -64,8 +64,25 @@ def fixed_dt(case):
     return None
 
 
+def single_threaded_blas():
+    """Context manager limiting BLAS to one thread (threadpoolctl).
+
+    The CG iterations do many small dot products; a multi-threaded OpenBLAS pool
+    spin-waits between them and, on a 2-core machine, slows the viscous solve by 4x
+    (measured at L = 128: 400 ms against 90 ms a step).
+    """
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def run_case(case, outdir, progress=None):
     """Run ``case`` to ``t_end``; write ``probe.nc`` into ``outdir``; return the summary."""
+    with single_threaded_blas():
+        return _run_case(case, outdir, progress)
+
+
+def _run_case(case, outdir, progress=None):
     wall0 = time.perf_counter()
     check_supported(case)
     pos, radius, counts = initial_state(case)

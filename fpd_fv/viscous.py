@@ -142,7 +142,7 @@ class ViscousSolver:
         CG tolerance relative to ``|r|``.
     """
 
-    def __init__(self, L, kind="auto", rtol=1e-6, maxiter=500, rebuild_eta_change=0.3,
+    def __init__(self, L, kind="auto", rtol=1e-5, maxiter=500, rebuild_eta_change=0.3,
                  rebuild_iter_factor=2.0, jacobi_below=0.5):
         self.op = ViscousOperator(L)
         self.kind = kind
@@ -162,6 +162,8 @@ class ViscousSolver:
         self.last_iters = 0
         self.last_kind = None
         self._force_rebuild = False
+        self._x_prev = None
+        self._dt_prev = None
 
     # -- policy ---------------------------------------------------------------
     def choose(self, dt, rho, eta_max):
@@ -225,7 +227,13 @@ class ViscousSolver:
             def cb(_):
                 count[0] += 1
 
-            x, info = spla.cg(A, r, x0=np.zeros_like(r), rtol=self.rtol, atol=0.0,
+            # warm start: the increment of a steadily translating flow changes little
+            # from step to step, so the last one (rescaled to this dt) is a close guess
+            if self._x_prev is not None and self._x_prev.shape == r.shape:
+                x0 = self._x_prev * (dt / self._dt_prev)
+            else:
+                x0 = np.zeros_like(r)
+            x, info = spla.cg(A, r, x0=x0, rtol=self.rtol, atol=0.0,
                               maxiter=self.maxiter, M=M, callback=cb)
             it = count[0]
             if info != 0:
@@ -243,6 +251,8 @@ class ViscousSolver:
                 self._iters_after_build = max(it, 1)
             elif it > self.rebuild_iter_factor * self._iters_after_build:
                 self._force_rebuild = True
+        self._x_prev = x
+        self._dt_prev = dt
         self.n_solves += 1
         self.total_iters += it
         self.last_iters = it
