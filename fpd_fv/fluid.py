@@ -2,16 +2,28 @@
 
     rho (d_t v + v.grad v) = -grad p + div[eta (grad v + grad v^T)] + f,   div v = 0
 
-One step, given the face force density f and the viscosity eta (centres, nodes):
+One step, given the face force density f and the viscosity eta (centres, nodes).
+With E = -rho div(v v) + f the explicit terms:
 
-    r   = -rho div(v v)^n + D[eta] v^n - grad p^n + f               (momentum residual)
-    dv  = (rho/dt - D[eta])^{-1} r      "implicit": backward-Euler stress, explicit rest
-    dv  = (dt/rho) r                     "explicit": forward Euler (published scheme)
-    v*  = v^n + dv;  (dt/rho) lap phi = div v*;  v^{n+1} = v* - (dt/rho) grad phi
-    p^{n+1} = p^n + phi                  (incremental pressure correction)
+"implicit" (SBDF2: variable-step BDF2 for the stress, extrapolated explicit terms;
+the first step is backward Euler / forward Euler), omega = dt_n / dt_{n-1},
 
-At a steady state r = 0, so dv = 0 and phi = 0 whatever dt or the solver tolerance:
-the steady solution carries no splitting or iteration error.
+    a0 = (1 + 2 omega) / (1 + omega),   a2 = omega^2 / (1 + omega)
+    r  = (1 + omega) E^n - omega E^{n-1} + D[eta] v^n - grad p^n + a2 (rho/dt) dv^{n-1}
+    (a0 rho/dt - D[eta]) dv = r,        dv^{n-1} = v^n - v^{n-1}
+
+which is ``rho (a0 v^{n+1} - (1 + omega) v^n + a2 v^{n-1}) / dt = D v^{n+1} + E* - grad p``
+written for the increment dv = v* - v^n.
+
+"explicit" (the published scheme): dv = (dt/rho) (E^n + D[eta] v^n - grad p^n).
+
+Then v* = v^n + dv; (dt/(a0 rho)) lap phi = div v*; v^{n+1} = v* - (dt/(a0 rho)) grad phi;
+p^{n+1} = p^n + phi (incremental pressure correction; a0 = 1 for the explicit scheme).
+
+At a steady state E^n = E^{n-1}, dv^{n-1} = 0 and r = 0, so dv = 0 and phi = 0
+whatever dt or the solver tolerance: the steady solution carries no splitting or
+iteration error.  Total momentum: every term of r sums to zero over the lattice
+(given sum f = 0), so sum v stays zero to round-off.
 """
 from __future__ import annotations
 
@@ -26,14 +38,36 @@ SCHEMES = ("implicit", "explicit")
 
 
 @njit(cache=True)
-def _residual(nx, ny, dx, dy, gx, gy, fx, fy, rho, out):
-    """out = [-rho n + D v - grad p + f] flattened as [x-faces, y-faces]."""
+def _residual(nx, ny, fx, fy, dx, dy, gx, gy, rho, c1, c2, ex, ey, c3, dprev, out):
+    """out = c1 E^n - c2 E^{n-1} + D v - grad p + c3 dv^{n-1}, flattened [x-faces, y-faces].
+
+    E^n = -rho n + f is formed here and stored into (ex, ey) for the next step, after
+    its old content (E^{n-1}) has been used.
+    """
     L = nx.shape[0]
     n = L * L
     for i in range(L):
         for j in range(L):
-            out[i * L + j] = -rho * nx[i, j] + dx[i, j] - gx[i, j] + fx[i, j]
-            out[n + i * L + j] = -rho * ny[i, j] + dy[i, j] - gy[i, j] + fy[i, j]
+            k = i * L + j
+            e = -rho * nx[i, j] + fx[i, j]
+            out[k] = c1 * e - c2 * ex[i, j] + dx[i, j] - gx[i, j] + c3 * dprev[k]
+            ex[i, j] = e
+            e = -rho * ny[i, j] + fy[i, j]
+            out[n + k] = c1 * e - c2 * ey[i, j] + dy[i, j] - gy[i, j] + c3 * dprev[n + k]
+            ey[i, j] = e
+
+
+@njit(cache=True)
+def _store_increment(u, v, uold, vold, out):
+    """out = [u - uold, v - vold] flattened; then uold, vold = u, v."""
+    L = u.shape[0]
+    n = L * L
+    for i in range(L):
+        for j in range(L):
+            out[i * L + j] = u[i, j] - uold[i, j]
+            out[n + i * L + j] = v[i, j] - vold[i, j]
+            uold[i, j] = u[i, j]
+            vold[i, j] = v[i, j]
 
 
 @njit(cache=True)
@@ -68,6 +102,11 @@ class Fluid:
         self.dx, self.dy = np.zeros(shape), np.zeros(shape)  # D[eta] v: the stress that acted
         self.gx, self.gy = np.zeros(shape), np.zeros(shape)  # grad p^{n+1}
         self.r = np.zeros(2 * L * L)
+        # SBDF2 history: E^{n-1}, v^n (to form dv^{n-1}), dv^{n-1}, dt_{n-1}
+        self.ex, self.ey = np.zeros(shape), np.zeros(shape)
+        self.uold, self.vold = np.zeros(shape), np.zeros(shape)
+        self.dprev = np.zeros(2 * L * L)
+        self.dt_prev = None
         self.proj = Projector(L)
         self.solver = solver if solver is not None else ViscousSolver(L)
         self.last_iters = 0
@@ -92,16 +131,30 @@ class Fluid:
             advection_faces_to_faces(u, v, self.nx, self.ny)
         stress_div_faces_to_faces(u, v, eta_c, eta_n, self.dx, self.dy)
         grad_center_to_faces(self.p, self.gx, self.gy)
-        _residual(self.nx, self.ny, self.dx, self.dy, self.gx, self.gy, fx, fy, rho, self.r)
+        if self.scheme == "implicit" and self.dt_prev is None:
+            self.uold[:] = u
+            self.vold[:] = v
+        if self.scheme == "implicit" and self.dt_prev is not None:
+            w = dt / self.dt_prev
+            a0, a2 = (1 + 2 * w) / (1 + w), w * w / (1 + w)
+            c1, c2, c3 = 1 + w, w, a2 * rho / dt
+        else:
+            a0, c1, c2, c3 = 1.0, 1.0, 0.0, 0.0
+        _residual(self.nx, self.ny, fx, fy, self.dx, self.dy, self.gx, self.gy, rho,
+                  c1, c2, self.ex, self.ey, c3, self.dprev, self.r)
+        dt_eff = dt / a0  # the step "seen" by the implicit operator and the projection
         if self.scheme == "implicit":
             ep = float(eta_p) if eta_p is not None else float(max(eta_c.max(), eta_n.max()))
-            dvel = self.solver.solve(eta_c, eta_n, rho, dt, ep, self.r)
+            dvel = self.solver.solve(eta_c, eta_n, rho, dt_eff, ep, self.r)
             _add_increment(u, v, dvel, 1.0)
             stress_div_faces_to_faces(u, v, eta_c, eta_n, self.dx, self.dy)
             self.last_iters, self.last_kind = self.solver.last_iters, self.solver.last_kind
         else:
             _add_increment(u, v, self.r, dt / rho)
             self.last_iters, self.last_kind = 0, "explicit"
-        phi = self.proj.project(u, v, dt / rho)
+        phi = self.proj.project(u, v, dt_eff / rho)
         self.p += phi
         grad_center_to_faces(self.p, self.gx, self.gy)
+        if self.scheme == "implicit":
+            _store_increment(u, v, self.uold, self.vold, self.dprev)
+            self.dt_prev = dt
