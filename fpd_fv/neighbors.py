@@ -438,3 +438,29 @@ def pair_forces_bruteforce(pos, radius, L, epsilon=1.0, cutoff=1.5,
     overlap = np.where(mask & (r2 < sig ** 2), 1.0 - np.sqrt(r2_safe) / sig, 0.0)
     max_ov = float(overlap.max()) if n > 1 else 0.0
     return PairResult(force, float(0.5 * u.sum()), stress, max(max_ov, 0.0))
+
+
+class PairForces:
+    """The particle interactions a dynamics method calls every step.
+
+    Wraps one :class:`CellList` for fixed radii; ``compute(pos, force)`` fills the pair
+    forces F_i^p [N, 2] and keeps the energy and the per-particle virial stress
+    sigma^i (SPEC section 5.5) of that configuration in ``energy`` and ``stress``.
+    """
+
+    def __init__(self, L, radius, epsilon=1.0, cutoff=1.5):
+        self.radius = np.ascontiguousarray(radius, dtype=np.float64)
+        self.epsilon = float(epsilon)
+        self.cutoff = float(cutoff)
+        self.cells = CellList(L, _r_cut_max(self.radius, self.cutoff))
+        self.stress = np.zeros((self.radius.size, 2, 2))
+        self.energy = 0.0
+
+    def compute(self, pos, force):
+        self.energy = self.cells.compute(pos, self.radius, self.epsilon, self.cutoff,
+                                         force, self.stress)
+        return force
+
+    @property
+    def max_overlap(self):
+        return self.cells.last_max_overlap

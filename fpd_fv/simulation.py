@@ -40,20 +40,44 @@ def check_supported(case):
     except KeyError:
         raise CaseError(f'case.toml: method = "{case.method}": not available in fpd_fv '
                         f'{__version__} yet (allowed now: {", ".join(sorted(METHODS))})') from None
-    if case.system.phi != 0.0:
-        raise CaseError(f"case.toml: [system] phi = {case.system.phi}: host particles are not "
-                        f"available in fpd_fv {__version__} yet (allowed now: phi = 0.0)")
 
 
 def initial_state(case):
-    """Positions (N, 2) and radii (N,) of the start; particle 0 is the probe."""
-    L = case.system.L
-    a_probe = case.a_probe
-    if case.system.phi == 0.0:
-        return np.array([[0.5 * L, 0.5 * L]]), np.array([a_probe]), {"N_A": int(case.system.probe == "A"),
-                                                                     "N_B": int(case.system.probe == "B"),
-                                                                     "phi": math.pi * a_probe ** 2 / L ** 2}
-    raise AssertionError("unsupported case; call check_supported first")
+    """Start configuration: positions (N, 2), radii (N,), counts; the probe is particle 0.
+
+    phi = 0: the probe alone at the box centre.  Otherwise N_A, N_B from the requested
+    phi (:func:`fpd_fv.particles.choose_counts`) and a reproducible random packing from
+    ``seed`` (:func:`fpd_fv.packing.random_packing`, overlaps 1 - R/sigma <= 0.02).
+    """
+    from .packing import random_packing
+    from .particles import area_fraction, choose_counts, make_radii
+
+    s = case.system
+    L = s.L
+    if s.phi == 0.0:
+        radius = np.array([case.a_probe])
+        pos = np.array([[0.5 * L, 0.5 * L]])
+        info = None
+    else:
+        N_A, N_B, _ = choose_counts(L, s.phi, s.a_A, s.a_B, probe=s.probe)
+        radius, _ = make_radii(N_A, N_B, probe=s.probe, a_A=s.a_A, a_B=s.a_B)
+        pos, info = random_packing(L, radius, s.seed, return_info=True)
+    N_A = int(np.sum(radius == s.a_A)) if s.a_A != s.a_B else int(s.probe == "A") * len(radius)
+    counts = {"N_A": N_A, "N_B": int(len(radius) - N_A), "phi": area_fraction(radius, L)}
+    if info is not None:
+        log.info("random start (seed %d): N_A=%d N_B=%d phi=%.4f, max overlap %.4f after %d "
+                 "FIRE iterations", s.seed, counts["N_A"], counts["N_B"], counts["phi"],
+                 info.max_overlap, info.iterations)
+    return pos, radius, counts
+
+
+def interactions_for(case, radius):
+    """Pair interactions of the case, or None for the lone probe."""
+    if len(radius) == 1:
+        return None
+    from .neighbors import PairForces
+
+    return PairForces(case.system.L, radius, case.potential.epsilon, case.potential.cutoff)
 
 
 def fixed_dt(case):
@@ -87,7 +111,7 @@ def _run_case(case, outdir, progress=None):
     check_supported(case)
     pos, radius, counts = initial_state(case)
     Method = get_method(case.method)
-    m = Method(case, pos, radius)
+    m = Method(case, pos, radius, interactions_for(case, radius))
     r = case.run
     dt_fixed = fixed_dt(case)
     log.info("fpd_fv %s: method=%s scheme=%s L=%d N=%d phi=%.4f F=%g t_end=%g",
