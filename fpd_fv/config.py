@@ -21,6 +21,8 @@ The schema (lattice units: spacing 1, time rho/eta_s)::
     [run]       t_end, dt, dt_init, dt_max, cfl, max_disp, dt_growth, transient,
                 progress_every, log_every
     [solver]    rtol, maxiter, rebuild_eta_change, rebuild_iter_factor
+    [rd]        zeta_A, zeta_B      (optional RD friction overrides; absent: the
+                                     calibration table, fpd_fv.calibration)
 
 Rules beyond a key's own range (each reported against the key named first):
 
@@ -52,7 +54,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 __all__ = [
-    "CaseError", "Case", "System", "Drive", "Fluid", "Potential", "Run", "Solver",
+    "CaseError", "Case", "System", "Drive", "Fluid", "Potential", "Run", "Solver", "RDParams",
     "load_case", "CASE_FILE", "METHODS", "SCHEMES", "SOLVER_KINDS",
 ]
 
@@ -165,6 +167,15 @@ class Solver:
     rebuild_iter_factor: float
 
 
+@dataclass(frozen=True)
+class RDParams:
+    """RD friction overrides zeta_A, zeta_B [force / velocity per unit length]; None
+    (the default) takes C_D^(1)(L, a) from the calibration table (SPEC section 4)."""
+
+    zeta_A: float | None
+    zeta_B: float | None
+
+
 # --------------------------------------------------------------------------- schema
 
 
@@ -246,10 +257,14 @@ _SECTIONS: dict[str, tuple[type, tuple[_Key, ...]]] = {
         _Key("log_every", "int", 50, lo=1),
     )),
     "solver": (Solver, (
-        _Key("rtol", "float", 1e-5, lo=0.0, lo_open=True, hi=1e-2),
+        _Key("rtol", "float", 1e-4, lo=0.0, lo_open=True, hi=1e-2),
         _Key("maxiter", "int", 500, lo=1),
         _Key("rebuild_eta_change", "float", 0.3, **_POS),
         _Key("rebuild_iter_factor", "float", 2.0, lo=1.0, lo_open=True),
+    )),
+    "rd": (RDParams, (
+        _Key("zeta_A", "float", None, optional=True, **_POS),
+        _Key("zeta_B", "float", None, optional=True, **_POS),
     )),
 }
 
@@ -278,6 +293,7 @@ class Case:
     potential: Potential
     run: Run
     solver: Solver
+    rd: RDParams
     case_dir: Path | None = field(default=None, compare=False)
 
     @property

@@ -20,7 +20,8 @@ smoothed-aggregation V-cycle whose hierarchy is built once and reused while eta 
 changed by less than ``rebuild_eta_change * eta_p`` anywhere and the iteration count
 stays below ``rebuild_iter_factor`` times the count right after the last build.  On
 reuse only the level-0 matrix is swapped (symmetric Gauss-Seidel smoothers read it at
-call time), which keeps the preconditioner symmetric: pyamg's ``change_solve_matrix``
+call time), which keeps the preconditioner symmetric (forward sweeps before,
+backward sweeps after the coarse correction): pyamg's ``change_solve_matrix``
 would rebuild a forward-sweep smoother and break CG.  The uniform (translation)
 components of the solution are set exactly afterwards, since they are eigenvectors
 of A with eigenvalue rho/dt; that keeps total momentum exact whatever the CG
@@ -142,7 +143,7 @@ class ViscousSolver:
         CG tolerance relative to ``|r|``.
     """
 
-    def __init__(self, L, kind="auto", rtol=1e-5, maxiter=500, rebuild_eta_change=0.3,
+    def __init__(self, L, kind="auto", rtol=1e-4, maxiter=500, rebuild_eta_change=0.3,
                  rebuild_iter_factor=2.0, jacobi_below=0.5):
         self.op = ViscousOperator(L)
         self.kind = kind
@@ -189,10 +190,14 @@ class ViscousSolver:
         half = A.shape[0] // 2
         B[:half, 0] = 1.0
         B[half:, 1] = 1.0
-        smoother = ("gauss_seidel", {"sweep": "symmetric", "iterations": 1})
+        # forward Gauss-Seidel before and backward after the coarse correction: the
+        # V-cycle is then a symmetric operator (the post-smoother is the adjoint of
+        # the pre-smoother) at half the cost of symmetric sweeps on both sides
+        pre = ("gauss_seidel", {"sweep": "forward", "iterations": 1})
+        post = ("gauss_seidel", {"sweep": "backward", "iterations": 1})
         self.ml = pyamg.smoothed_aggregation_solver(
             A.copy(), B=B, symmetry="symmetric", strength="symmetric",
-            presmoother=smoother, postsmoother=smoother, max_coarse=200)
+            presmoother=pre, postsmoother=post, max_coarse=200)
         self._eta_c_built = eta_c.copy()
         self._eta_n_built = eta_n.copy()
         self._alpha_built = alpha
