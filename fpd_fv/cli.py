@@ -249,5 +249,8 @@ def _result_line(summary: dict, path: Path) -> str:
             f"wall = {num(wall, '.1f')}s)  -> {path}")
 
 
+# subcommands defined in other modules register themselves on import
+import fpd_fv.calibration  # noqa: E402,F401  (calibrate)
+
 if __name__ == "__main__":
     sys.exit(main())

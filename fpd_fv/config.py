@@ -135,6 +135,8 @@ class Run:
     [lattice units per step] and the growth factor dt_growth per step.
     transient: fraction of the run discarded before averaging.
     progress_every [wall seconds]: terminal progress refresh.  log_every [steps].
+    stuck_travel [a_probe]: a probe that travels less than this over the averaging
+    window, or whose mean velocity is not above three standard errors, is stuck.
     """
 
     t_end: float
@@ -147,6 +149,7 @@ class Run:
     transient: float
     progress_every: float
     log_every: int
+    stuck_travel: float = 0.01
 
     @property
     def adaptive(self) -> bool:
@@ -255,6 +258,7 @@ _SECTIONS: dict[str, tuple[type, tuple[_Key, ...]]] = {
         _Key("transient", "float", 0.3, lo=0.0, hi=1.0, hi_open=True),
         _Key("progress_every", "float", 2.0, **_POS),
         _Key("log_every", "int", 50, lo=1),
+        _Key("stuck_travel", "float", 0.01, lo=0.0),
     )),
     "solver": (Solver, (
         _Key("rtol", "float", 1e-4, lo=0.0, lo_open=True, hi=1e-2),

@@ -40,6 +40,13 @@ def check_supported(case):
     except KeyError:
         raise CaseError(f'case.toml: method = "{case.method}": not available in fpd_fv '
                         f'{__version__} yet (allowed now: {", ".join(sorted(METHODS))})') from None
+    if case.method == "rd":  # RD needs its friction: the [rd] overrides or the table
+        from .calibration import case_friction
+
+        try:
+            case_friction(case)
+        except LookupError as exc:
+            raise CaseError(f'case.toml: method = "rd": {exc}') from None
 
 
 def initial_state(case):
@@ -162,7 +169,7 @@ def _run_case(case, outdir, progress=None):
     wall = time.perf_counter() - wall0
     arr = {k: np.asarray(v) for k, v in rec.items()}
     drag = drag_coefficient(arr["t"], arr["x"], m.F_eff, transient=r.transient,
-                            a_probe=case.a_probe)
+                            a_probe=case.a_probe, stuck_travel=r.stuck_travel)
     solver = getattr(m, "solver", None)
     summary = {
         "method": case.method,
@@ -203,6 +210,9 @@ def _run_case(case, outdir, progress=None):
                        solver_mean_iters=solver.total_iters / max(solver.n_solves, 1))
         log.info("viscous solves: %d (%s), AMG builds: %d, mean CG iterations %.2f",
                  solver.n_solves, kinds, solver.n_builds, summary["solver_mean_iters"])
+    from .calibration import reference_fields  # C_D1, C_D_ratio (and RD's zeta)
+
+    summary.update(reference_fields(case, m, drag.C_D))
     log.info("C_D = %s +- %s over t in [%.1f, %.1f], drift %.2e, wall %.1f s",
              drag.C_D, drag.C_D_err, drag.t_start, drag.t_end, drag.drift, wall)
     write_probe(outdir / "probe.nc", arr, case, summary)

@@ -22,7 +22,7 @@ def stokes_drag(tmp_path, L, probe, F=5e-4, t_end=30000.0):
     c = Case.from_dict({"method": "fpd", "system": {"L": L, "probe": probe},
                         "drive": {"F": F},
                         "run": {"t_end": t_end, "dt_init": 50.0, "dt_max": 2000.0,
-                                "transient": 0.5}})
+                                "transient": 0.5, "stuck_travel": 0.0}})
     out = tmp_path / f"{L}{probe}{F}"
     out.mkdir()
     return run_case(c, out)
@@ -96,3 +96,37 @@ def test_default_scheme_matches_explicit_steady_drag(tmp_path):
         return run_case(c, out)
 
     assert run("implicit")["C_D"] == pytest.approx(run("explicit")["C_D"], rel=0.01)
+
+
+# Sangani & Acrivos (1982), square arrays of cylinders: F / (eta U) per length
+SANGANI_ACRIVOS = {0.05: 15.56, 0.10: 24.83, 0.20: 51.53, 0.30: 102.9, 0.40: 217.9, 0.50: 532.6}
+
+
+def sharp_limit_drag(tmp_path, c, L, eta_p):
+    """Stokes drag F/V of one particle of area fraction c in a box L (radius from c)."""
+    a = L * math.sqrt(c / math.pi)
+    case = Case.from_dict({"method": "fpd", "system": {"L": L, "a_A": a},
+                           "fluid": {"eta_p": eta_p}, "drive": {"F": 5e-4},
+                           "run": {"t_end": 12 * L * L / (4 * math.pi ** 2), "dt_init": 50.0,
+                                   "dt_max": 2000.0, "transient": 0.6, "stuck_travel": 0.0}})
+    out = tmp_path / f"sharp_{c}_{L}"
+    out.mkdir()
+    s = run_case(case, out)
+    assert abs(s["steady_drift"]) < 1e-3
+    return a, s["C_D_hydro"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("c,Ls", [(0.05, (71, 143, 285)), (0.2, (36, 71, 143))])
+def test_sharp_interface_limit_approaches_sangani_acrivos(tmp_path, c, Ls):
+    # a / xi = 9, 18, 36 with eta_p / eta_s = 50, 200, 800: the diffuse, finitely
+    # viscous particle tends to the rigid cylinder of the exact results
+    errs = []
+    for L, eta_p in zip(Ls, (50.0, 200.0, 800.0)):
+        a, C = sharp_limit_drag(tmp_path, c, L, eta_p)
+        errs.append(C / SANGANI_ACRIVOS[c] - 1)
+    print("relative errors", c, errs)
+    assert all(e > 0 for e in errs)  # the diffuse edge makes the particle look bigger
+    assert errs[0] > errs[1] > errs[2]
+    # the error of the diffuse edge scales like xi / a: it roughly halves with each doubling
+    assert errs[2] < 0.6 * errs[1] and errs[1] < 0.6 * errs[0]

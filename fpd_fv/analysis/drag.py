@@ -61,7 +61,8 @@ def drag_coefficient(t, x, F_eff, transient=0.3, n_blocks=8, a_probe=1.0,
     F_eff : effective drag force (Omega'_0/Omega_0) F
     transient : fraction of the run discarded at the start
     a_probe : probe radius; the probe is *stuck* if it travels less than
-        ``stuck_travel * a_probe`` over the averaging window (then C_D is None).
+        ``stuck_travel * a_probe`` over the averaging window, or if its mean velocity
+        is not above three block standard errors (then C_D is None).
     """
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
@@ -77,7 +78,7 @@ def drag_coefficient(t, x, F_eff, transient=0.3, n_blocks=8, a_probe=1.0,
     V_err = float(np.std(b, ddof=1) / np.sqrt(nb)) if nb > 1 else float("nan")
     h = block_means(t, x, t0, t[-1], 2)
     drift = float((h[1] - h[0]) / V) if (len(h) == 2 and V != 0) else float("nan")
-    stuck = abs(travel) < stuck_travel * a_probe
+    stuck = abs(travel) < stuck_travel * a_probe or not (V > 3.0 * V_err if nb > 1 else V > 0)
     if stuck or V <= 0:
         C = C_err = None
     else:

@@ -44,5 +44,6 @@ class StepInfo:
 def get_method(name):
     # import for registration side effects
     from . import fpd  # noqa: F401
+    from . import rd  # noqa: F401
 
     return METHODS[name]  # KeyError for a method that is not registered
