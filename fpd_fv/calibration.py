@@ -177,7 +177,7 @@ def friction(L, radius, xi=1.0, table=None, *, eta_p=50.0, eta_s=1.0, rho=1.0):
     Ls = [float(e["L"]) for e in mine]
     C_hyd = [float(e["C_D1"]) * om / om2 for e in mine]
     a_h = fit_hydrodynamic_radius(Ls, C_hyd, radius, eta_s)
-    zeta = hasimoto_drag(float(L), a_h, eta_s) * om2 / om
+    zeta = float(hasimoto_drag(float(L), a_h, eta_s) * om2 / om)
     fit = ", ".join(str(int(x)) for x in Ls)
     worst = max(abs(hasimoto_drag(x, a_h, eta_s) / c - 1.0) for x, c in zip(Ls, C_hyd))
     return zeta, (f"extrapolated (fit to L = {fit}; a_h = {a_h:.4f}; "

@@ -112,6 +112,22 @@ class Fluid:
         self.last_iters = 0
         self.last_kind = scheme
 
+    _ARRAYS = ("u", "v", "p", "ex", "ey", "uold", "vold", "dprev")
+
+    def state_dict(self):
+        """Fields, pressure and the SBDF2 history (plus the solver's warm starts)."""
+        d = {f"fluid.{k}": getattr(self, k) for k in self._ARRAYS}
+        if self.dt_prev is not None:
+            d["fluid.dt_prev"] = self.dt_prev
+        d.update({f"solver.{k}": v for k, v in self.solver.state_dict().items()})
+        return d
+
+    def load_state_dict(self, d):
+        for k in self._ARRAYS:
+            getattr(self, k)[...] = d[f"fluid.{k}"]
+        self.dt_prev = float(d["fluid.dt_prev"]) if "fluid.dt_prev" in d else None
+        self.solver.load_state_dict({k[7:]: v for k, v in d.items() if k.startswith("solver.")})
+
     def momentum(self):
         """Total momentum (rho sum u, rho sum v) over the faces."""
         return self.rho * self.u.sum(), self.rho * self.v.sum()

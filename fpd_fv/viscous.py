@@ -193,11 +193,17 @@ class ViscousSolver:
         # forward Gauss-Seidel before and backward after the coarse correction: the
         # V-cycle is then a symmetric operator (the post-smoother is the adjoint of
         # the pre-smoother) at half the cost of symmetric sweeps on both sides
+        # pyamg estimates spectral radii from a random start vector of numpy's global
+        # generator: seed it for the build (and restore it) so that a hierarchy
+        # rebuilt after a resume is bit-identical to the one it replaces
+        rng_state = np.random.get_state()
+        np.random.seed(20001338)
         pre = ("gauss_seidel", {"sweep": "forward", "iterations": 1})
         post = ("gauss_seidel", {"sweep": "backward", "iterations": 1})
         self.ml = pyamg.smoothed_aggregation_solver(
             A.copy(), B=B, symmetry="symmetric", strength="symmetric",
             presmoother=pre, postsmoother=post, max_coarse=200)
+        np.random.set_state(rng_state)
         self._eta_c_built = eta_c.copy()
         self._eta_n_built = eta_n.copy()
         self._alpha_built = alpha
@@ -205,6 +211,38 @@ class ViscousSolver:
         self._force_rebuild = False
         self.n_builds += 1
         log.debug("AMG hierarchy built (%s): %d levels", reason, len(self.ml.levels))
+
+    # -- checkpoint -----------------------------------------------------------
+    _SCALARS = ("_alpha_built", "_iters_after_build", "_force_rebuild", "_dt_prev",
+                "n_builds", "n_solves", "total_iters", "last_iters")
+
+    def state_dict(self):
+        """Everything a resumed run needs to repeat this solver's choices exactly.
+
+        The hierarchy itself is not stored: it is rebuilt on load from the viscosity
+        and time step it was built for, which gives the same hierarchy (pyamg's setup
+        is deterministic), hence bit-identical iterates after a resume.
+        """
+        d = {k: getattr(self, k) for k in self._SCALARS if getattr(self, k) is not None}
+        for k in ("_eta_c_built", "_eta_n_built", "_x_prev"):
+            if getattr(self, k) is not None:
+                d[k] = getattr(self, k)
+        return d
+
+    def load_state_dict(self, d):
+        for k in self._SCALARS + ("_eta_c_built", "_eta_n_built", "_x_prev"):
+            v = d.get(k)
+            if v is not None and np.ndim(v) == 0:
+                v = v.item()
+            setattr(self, k, v)
+        self._force_rebuild = bool(self._force_rebuild)
+        self.ml = None
+        if self._eta_c_built is not None:
+            A = self.op.update(self._eta_c_built, self._eta_n_built, self._alpha_built)
+            n_builds, iters = self.n_builds, self._iters_after_build
+            self._build(A, self._eta_c_built, self._eta_n_built, self._alpha_built, "resume")
+            self.n_builds, self._iters_after_build = n_builds, iters
+            self._force_rebuild = bool(d.get("_force_rebuild", False))
 
     # -- solve ----------------------------------------------------------------
     def solve(self, eta_c, eta_n, rho, dt, eta_p, r):

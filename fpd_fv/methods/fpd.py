@@ -93,6 +93,20 @@ class FPD:
     def _wrapped(self):
         return np.mod(self.pos, self.L)
 
+    def state_dict(self):
+        """The whole dynamical state (flat dict of arrays and scalars) for checkpoints."""
+        d = {"t": self.t, "nstep": self.nstep, "pos": self.pos, "vel": self.vel}
+        d.update(self.fluid.state_dict())
+        return d
+
+    def load_state_dict(self, d):
+        self.t = float(d["t"])
+        self.nstep = int(d["nstep"])
+        self.pos[...] = d["pos"]
+        self.vel[...] = d["vel"]
+        self.fluid.load_state_dict(d)
+        self.prof.update(self._wrapped())
+
     def momentum(self):
         """Total fluid momentum (rho sum u, rho sum v) over the faces."""
         return self.fluid.momentum()
