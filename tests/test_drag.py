@@ -107,7 +107,7 @@ def sharp_limit_drag(tmp_path, c, L, eta_p):
     a = L * math.sqrt(c / math.pi)
     case = Case.from_dict({"method": "fpd", "system": {"L": L, "a_A": a},
                            "fluid": {"eta_p": eta_p}, "drive": {"F": 5e-4},
-                           "run": {"t_end": 12 * L * L / (4 * math.pi ** 2), "dt_init": 50.0,
+                           "run": {"t_end": max(12 * L * L / (4 * math.pi ** 2), 6e4), "dt_init": 50.0,
                                    "dt_max": 2000.0, "transient": 0.6, "stuck_travel": 0.0}})
     out = tmp_path / f"sharp_{c}_{L}"
     out.mkdir()
@@ -119,14 +119,16 @@ def sharp_limit_drag(tmp_path, c, L, eta_p):
 @pytest.mark.slow
 @pytest.mark.parametrize("c,Ls", [(0.05, (71, 143, 285)), (0.2, (36, 71, 143))])
 def test_sharp_interface_limit_approaches_sangani_acrivos(tmp_path, c, Ls):
-    # a / xi = 9, 18, 36 with eta_p / eta_s = 50, 200, 800: the diffuse, finitely
-    # viscous particle tends to the rigid cylinder of the exact results
+    # a / xi = 9, 18, 36 at the same area fraction (eta_p / eta_s = 50): the diffuse
+    # particle tends to the rigid cylinder of the exact result, with an error of
+    # first order in xi / a (the edge adds ~1.5 xi to the hydrodynamic radius).
+    # Raising eta_p at fixed a moves the effective edge outwards (by ~xi/2 ln eta_p)
+    # and so increases the error; the limit needs a / xi to grow faster than ln eta_p.
     errs = []
-    for L, eta_p in zip(Ls, (50.0, 200.0, 800.0)):
-        a, C = sharp_limit_drag(tmp_path, c, L, eta_p)
+    for L in Ls:
+        a, C = sharp_limit_drag(tmp_path, c, L, 50.0)
         errs.append(C / SANGANI_ACRIVOS[c] - 1)
     print("relative errors", c, errs)
     assert all(e > 0 for e in errs)  # the diffuse edge makes the particle look bigger
-    assert errs[0] > errs[1] > errs[2]
-    # the error of the diffuse edge scales like xi / a: it roughly halves with each doubling
-    assert errs[2] < 0.6 * errs[1] and errs[1] < 0.6 * errs[0]
+    assert errs[1] < 0.6 * errs[0] and errs[2] < 0.6 * errs[1]
+    assert errs[2] < 0.12
