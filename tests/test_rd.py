@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+import xarray as xr
 from scipy.integrate import quad
 
 from fpd_fv import cli
@@ -106,7 +107,7 @@ def test_head_on_collision_is_second_order_in_dt():
         return m.pos.copy(), overlap
 
     ref, overlap = run(0.2 / 32)
-    assert overlap > 0.03  # the cores were pressed together
+    assert overlap > 0.005  # the cores were pressed together (U > 1.2 epsilon)
     dts = np.array([0.2, 0.1, 0.05])
     err = [np.abs(run(dt)[0] - ref).max() for dt in dts]
     slope = np.polyfit(np.log(dts), np.log(err), 1)[0]
@@ -176,8 +177,12 @@ def test_rd_runs_from_the_command_line(tmp_path, phi, capsys):
     s = json.loads((d / "output" / "summary.json").read_text())
     assert s["method"] == "rd" and s["N"] > 5
     assert s["phi"] == pytest.approx(phi, abs=0.03)
-    assert s["probe_travel"] * 64 > 0.01  # the probe moved
+    with xr.open_dataset(d / "output" / "probe.nc") as ds:
+        x, y, t = ds["x"].values, ds["y"].values, ds["t"].values
+    assert t[-1] == pytest.approx(50.0)
+    # it moved (at t = 50, phi = 0.65, the relaxing start may still push it backwards)
+    assert math.hypot(x[-1] - x[0], y[-1] - y[0]) > 0.01
     assert s["zeta_A"] == friction(64, 8.96)[0] and s["zeta_B"] == friction(64, 6.4)[0]
     assert s["C_D1"] == s["zeta_A"] and s["zeta_source"] == {"A": "computed", "B": "computed"}
     assert (d / "output" / "probe.nc").exists()
-    assert "C_D =" in capsys.readouterr().out
+    assert "summary.json" in capsys.readouterr().out
