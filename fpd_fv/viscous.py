@@ -15,8 +15,9 @@ pattern (9 entries a row, columns sorted) is built once; each step only refills 
 data array from eta, in a Numba kernel.
 
 Solver policy (:class:`ViscousSolver`): CG preconditioned either by the diagonal
-(cheap when rho/dt dominates the viscous part, i.e. small dt) or by a pyamg
-smoothed-aggregation V-cycle whose hierarchy is built once and reused while eta has
+(a fused, matrix-free Numba kernel; cheapest wherever the condition number is
+moderate, which covers every time step of a dragged-particle run) or by a pyamg
+smoothed-aggregation V-cycle (for the nearly steady Stokes limit of very large dt) whose hierarchy is built once and reused while eta has
 changed by less than ``rebuild_eta_change * eta_p`` anywhere and the iteration count
 stays below ``rebuild_iter_factor`` times the count right after the last build.  On
 reuse only the level-0 matrix is swapped (symmetric Gauss-Seidel smoothers read it at
@@ -35,6 +36,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numba import njit
+
+from .operators import stress_div_faces_to_faces
 
 log = logging.getLogger("fpd_fv")
 
@@ -97,6 +100,84 @@ def _fill_rows(eta_c, eta_n, alpha, indices, data, write_indices):
                         indices[base + a] = cols[a]
 
 
+@njit(cache=True)
+def _apply(eta_c, eta_n, alpha, x, out):
+    """out = alpha x - D[eta] x for flat x = [u, v] (matrix-free twin of the CSR rows)."""
+    L = eta_c.shape[0]
+    n = L * L
+    u = x[:n].reshape(L, L)
+    v = x[n:].reshape(L, L)
+    ox = out[:n].reshape(L, L)
+    oy = out[n:].reshape(L, L)
+    stress_div_faces_to_faces(u, v, eta_c, eta_n, ox, oy)
+    for k in range(2 * n):
+        out[k] = alpha * x[k] - out[k]
+
+
+@njit(cache=True)
+def _diagonal(eta_c, eta_n, alpha, out):
+    L = eta_c.shape[0]
+    n = L * L
+    for i in range(L):
+        ip = i + 1 if i + 1 < L else 0
+        im = i - 1 if i > 0 else L - 1
+        for j in range(L):
+            jp = j + 1 if j + 1 < L else 0
+            jm = j - 1 if j > 0 else L - 1
+            out[i * L + j] = alpha + 2.0 * (eta_c[i, j] + eta_c[im, j]) + eta_n[i, jp] + eta_n[i, j]
+            out[n + i * L + j] = alpha + eta_n[ip, j] + eta_n[i, j] + 2.0 * (eta_c[i, j] + eta_c[i, jm])
+
+
+@njit(cache=True)
+def pcg_jacobi(eta_c, eta_n, alpha, b, x, rtol, maxiter, r, z, p, q, dinv):
+    """Diagonally preconditioned CG for ``(alpha - D[eta]) x = b``, all in one kernel.
+
+    x holds the initial guess on entry and the solution on exit; r, z, p, q, dinv are
+    work arrays of the size of b.  Stops when |r| <= rtol |b|; returns the number of
+    iterations (-1 if maxiter was reached).  Matrix-free: one stencil pass a
+    matrix-vector product, no matrix read from memory.
+    """
+    m = b.size
+    _diagonal(eta_c, eta_n, alpha, dinv)
+    for k in range(m):
+        dinv[k] = 1.0 / dinv[k]
+    _apply(eta_c, eta_n, alpha, x, q)
+    bb = 0.0
+    rr = 0.0
+    rz = 0.0
+    for k in range(m):
+        r[k] = b[k] - q[k]
+        z[k] = dinv[k] * r[k]
+        p[k] = z[k]
+        bb += b[k] * b[k]
+        rr += r[k] * r[k]
+        rz += r[k] * z[k]
+    tol2 = rtol * rtol * bb
+    it = 0
+    while rr > tol2:
+        if it >= maxiter:
+            return -1
+        _apply(eta_c, eta_n, alpha, p, q)
+        pq = 0.0
+        for k in range(m):
+            pq += p[k] * q[k]
+        a = rz / pq
+        rr = 0.0
+        rz_new = 0.0
+        for k in range(m):
+            x[k] += a * p[k]
+            r[k] -= a * q[k]
+            z[k] = dinv[k] * r[k]
+            rr += r[k] * r[k]
+            rz_new += r[k] * z[k]
+        beta = rz_new / rz
+        rz = rz_new
+        for k in range(m):
+            p[k] = z[k] + beta * p[k]
+        it += 1
+    return it
+
+
 class ViscousOperator:
     """CSR matrix ``A = alpha I - D[eta]`` on a fixed pattern, refilled in place.
 
@@ -137,21 +218,28 @@ class ViscousSolver:
     ----------
     L : int
     kind : {"auto", "amg", "jacobi"}
-        "auto" uses Jacobi-CG when ``dt * eta_max / rho <= jacobi_below`` (rho/dt
-        dominates) and AMG-CG otherwise.
+        "auto" estimates the condition number of A,
+        ``kappa = (rho/dt + 8 eta_max) / (rho/dt + eta_min (2 pi / L)^2)``, and uses the
+        fused Numba Jacobi-CG when ``kappa <= jacobi_kappa``, AMG-CG otherwise.  Measured
+        (one particle, eta_p = 50, rtol 1e-4, L = 64-256): Jacobi-CG is 2.4-12x faster for
+        dt * eta_max / rho from 0.2 to 200 (kappa up to 1.6e3; its iteration count does
+        not grow with L there), the two break even near kappa ~ 5e4 and AMG wins beyond
+        (the steady Stokes limit of very large dt, kappa ~ 1e5: 114 ms against 161 ms at
+        L = 128).
     rtol : float
         CG tolerance relative to ``|r|``.
     """
 
     def __init__(self, L, kind="auto", rtol=1e-4, maxiter=500, rebuild_eta_change=0.3,
-                 rebuild_iter_factor=2.0, jacobi_below=0.5):
+                 rebuild_iter_factor=2.0, jacobi_kappa=5e4):
         self.op = ViscousOperator(L)
         self.kind = kind
         self.rtol = rtol
         self.maxiter = maxiter
         self.rebuild_eta_change = rebuild_eta_change
         self.rebuild_iter_factor = rebuild_iter_factor
-        self.jacobi_below = jacobi_below
+        self.jacobi_kappa = jacobi_kappa
+        self.L = L
         self.ml = None
         self._eta_c_built = None
         self._eta_n_built = None
@@ -165,12 +253,18 @@ class ViscousSolver:
         self._force_rebuild = False
         self._x_prev = None
         self._dt_prev = None
+        self._work = None
 
     # -- policy ---------------------------------------------------------------
-    def choose(self, dt, rho, eta_max):
+    def condition_estimate(self, dt, rho, eta_max, eta_min):
+        alpha = rho / dt
+        return (alpha + 8.0 * eta_max) / (alpha + eta_min * (2.0 * np.pi / self.L) ** 2)
+
+    def choose(self, dt, rho, eta_max, eta_min):
         if self.kind != "auto":
             return self.kind
-        return "jacobi" if dt * eta_max / rho <= self.jacobi_below else "amg"
+        kappa = self.condition_estimate(dt, rho, eta_max, eta_min)
+        return "jacobi" if kappa <= self.jacobi_kappa else "amg"
 
     def _needs_rebuild(self, eta_c, eta_n, alpha, eta_p):
         if self.ml is None or self._force_rebuild:
@@ -212,6 +306,42 @@ class ViscousSolver:
         self.n_builds += 1
         log.debug("AMG hierarchy built (%s): %d levels", reason, len(self.ml.levels))
 
+    def _warm_start(self, r, dt):
+        # the increment of a steadily translating flow changes little from step to
+        # step, so the last one (rescaled to this dt) is a close initial guess
+        if self._x_prev is not None and self._x_prev.shape == r.shape:
+            return self._x_prev * (dt / self._dt_prev)
+        return np.zeros_like(r)
+
+    def _fix_translations(self, x, r, alpha):
+        # exact translation modes: mean(A x) = alpha mean(x) since D sums to zero
+        half = r.size // 2
+        x[:half] += r[:half].mean() / alpha - x[:half].mean()
+        x[half:] += r[half:].mean() / alpha - x[half:].mean()
+
+    def _finish(self, x, dt, it):
+        self._x_prev = x
+        self._dt_prev = dt
+        self.n_solves += 1
+        self.total_iters += it
+        self.last_iters = it
+        return x
+
+    def _solve_jacobi(self, eta_c, eta_n, alpha, dt, r):
+        if self._work is None or self._work.shape[1] != r.size:
+            self._work = np.empty((5, r.size))
+        x = self._warm_start(r, dt)
+        w = self._work
+        it = pcg_jacobi(eta_c, eta_n, alpha, r, x, self.rtol, self.maxiter, w[0], w[1], w[2],
+                        w[3], w[4])
+        if it < 0:
+            it = self.maxiter
+            res = np.linalg.norm(w[0]) / max(np.linalg.norm(r), 1e-300)
+            log.warning("viscous Jacobi-CG stopped after %d iterations, |res|/|r| = %.2e",
+                        it, res)
+        self._fix_translations(x, r, alpha)
+        return self._finish(x, dt, it)
+
     # -- checkpoint -----------------------------------------------------------
     _SCALARS = ("_alpha_built", "_iters_after_build", "_force_rebuild", "_dt_prev",
                 "n_builds", "n_solves", "total_iters", "last_iters")
@@ -248,55 +378,32 @@ class ViscousSolver:
     def solve(self, eta_c, eta_n, rho, dt, eta_p, r):
         """Return x solving ``(rho/dt - D[eta]) x = r`` (r, x: flat arrays of 2 L^2)."""
         alpha = rho / dt
-        A = self.op.update(eta_c, eta_n, alpha)
-        kind = self.choose(dt, rho, max(eta_c.max(), eta_n.max()))
+        kind = self.choose(dt, rho, max(eta_c.max(), eta_n.max()), min(eta_c.min(), eta_n.min()))
         self.last_kind = kind
-        if kind == "amg":
-            reason = self._needs_rebuild(eta_c, eta_n, alpha, eta_p)
-            if reason:
-                self._build(A, eta_c, eta_n, alpha, reason)
-            else:
-                self.ml.levels[0].A = A
-            M = self.ml.aspreconditioner(cycle="V")
+        if kind == "jacobi":
+            return self._solve_jacobi(eta_c, eta_n, alpha, dt, r)
+        A = self.op.update(eta_c, eta_n, alpha)
+        reason = self._needs_rebuild(eta_c, eta_n, alpha, eta_p)
+        if reason:
+            self._build(A, eta_c, eta_n, alpha, reason)
         else:
-            M = sp.diags(1.0 / A.diagonal())
-        rnorm = np.linalg.norm(r)
-        if rnorm == 0.0:
-            x = np.zeros_like(r)
-            it = 0
-        else:
-            count = [0]
+            self.ml.levels[0].A = A
+        M = self.ml.aspreconditioner(cycle="V")
+        count = [0]
 
-            def cb(_):
-                count[0] += 1
+        def cb(_):
+            count[0] += 1
 
-            # warm start: the increment of a steadily translating flow changes little
-            # from step to step, so the last one (rescaled to this dt) is a close guess
-            if self._x_prev is not None and self._x_prev.shape == r.shape:
-                x0 = self._x_prev * (dt / self._dt_prev)
-            else:
-                x0 = np.zeros_like(r)
-            x, info = spla.cg(A, r, x0=x0, rtol=self.rtol, atol=0.0,
-                              maxiter=self.maxiter, M=M, callback=cb)
-            it = count[0]
-            if info != 0:
-                res = np.linalg.norm(r - A @ x) / rnorm
-                log.warning("viscous CG (%s) stopped after %d iterations, |res|/|r| = %.2e",
-                            kind, it, res)
-                if kind == "amg":
-                    self._force_rebuild = True
-        # exact translation modes: mean(A x) = alpha mean(x) since D sums to zero
-        half = r.size // 2
-        x[:half] += r[:half].mean() / alpha - x[:half].mean()
-        x[half:] += r[half:].mean() / alpha - x[half:].mean()
-        if kind == "amg":
-            if self._iters_after_build is None:
-                self._iters_after_build = max(it, 1)
-            elif it > self.rebuild_iter_factor * self._iters_after_build:
-                self._force_rebuild = True
-        self._x_prev = x
-        self._dt_prev = dt
-        self.n_solves += 1
-        self.total_iters += it
-        self.last_iters = it
-        return x
+        x, info = spla.cg(A, r, x0=self._warm_start(r, dt), rtol=self.rtol, atol=0.0,
+                          maxiter=self.maxiter, M=M, callback=cb)
+        it = count[0]
+        if info != 0:
+            res = np.linalg.norm(r - A @ x) / max(np.linalg.norm(r), 1e-300)
+            log.warning("viscous AMG-CG stopped after %d iterations, |res|/|r| = %.2e", it, res)
+            self._force_rebuild = True
+        self._fix_translations(x, r, alpha)
+        if self._iters_after_build is None:
+            self._iters_after_build = max(it, 1)
+        elif it > self.rebuild_iter_factor * self._iters_after_build:
+            self._force_rebuild = True
+        return self._finish(x, dt, it)

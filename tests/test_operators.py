@@ -135,3 +135,29 @@ def test_solver_sets_translation_modes_exactly():
         # mean(A x) = alpha mean(x) must equal mean(r) to round-off despite rtol=1e-3
         assert x[:n].mean() == pytest.approx(r[:n].mean() * 0.5, rel=1e-13)
         assert x[n:].mean() == pytest.approx(r[n:].mean() * 0.5, rel=1e-13)
+
+
+@pytest.mark.parametrize("dt", [0.004, 4.0])
+def test_fused_jacobi_cg_solves_and_its_iterations_do_not_grow_with_L(dt):
+    from fpd_fv.profile import Profiles
+
+    its = []
+    for L in (64, 128):
+        prof = Profiles(L, np.array([8.96]), 1.0, 1.0, 50.0)
+        prof.update(np.array([[L / 2 + 0.3, L / 2 - 0.2]]))
+        r = np.random.default_rng(4).standard_normal(2 * L * L)
+        s = ViscousSolver(L, kind="jacobi", rtol=1e-10, maxiter=2000)
+        x = s.solve(prof.eta_c, prof.eta_n, 1.0, dt, 50.0, r)
+        A = ViscousOperator(L).update(prof.eta_c, prof.eta_n, 1.0 / dt)
+        assert np.linalg.norm(A @ x - r) < 1e-9 * np.linalg.norm(r)
+        its.append(s.last_iters)
+    # rho/dt bounds the spectrum from below: the condition number, hence the count,
+    # is set by dt and the viscosity contrast, not by the box size
+    assert its[1] <= 1.15 * its[0], its
+
+
+def test_auto_policy_uses_amg_only_near_the_steady_stokes_limit():
+    s = ViscousSolver(128)
+    assert s.choose(4.0, 1.0, 50.0, 1.0) == "jacobi"
+    assert s.choose(0.004, 1.0, 50.0, 1.0) == "jacobi"
+    assert s.choose(2000.0, 1.0, 50.0, 1.0) == "amg"
