@@ -252,5 +252,14 @@ def _result_line(summary: dict, path: Path) -> str:
 # subcommands defined in other modules register themselves on import
 import fpd_fv.calibration  # noqa: E402,F401  (calibrate)
 
+
+@subcommand("analyze")
+def analyze_command(argv: list[str]) -> int:
+    """``fpd_fv analyze CASE_DIR ...``: see :mod:`fpd_fv.analysis.report`."""
+    from fpd_fv.analysis.report import main as analyze_main
+
+    return analyze_main(argv)
+
+
 if __name__ == "__main__":
     sys.exit(main())

@@ -1,2 +1,18 @@
-"""Analysis of fpd_fv output: plain numpy/xarray, never imports the solver."""
-from .drag import DragResult, drag_coefficient  # noqa: F401
+"""Analysis of fpd_fv output: plain numpy/xarray/scipy/matplotlib, never imports the
+solver (no Numba).  ``open_run(case_dir)`` gives the run's datasets;
+``analyze(case_dir)`` (``fpd_fv analyze CASE_DIR``) computes every SPEC section 5
+quantity and writes ``analysis.nc``, figures and the summary entry."""
+__all__ = ["DragResult", "SteadyDrag", "drag_coefficient", "steady_drag", "Run",
+           "open_run", "blocking", "mser", "power_spectrum", "uniform_velocity",
+           "analyze"]
+
+from .drag import DragResult, SteadyDrag, drag_coefficient, steady_drag  # noqa: F401
+from .io import Run, open_run  # noqa: F401
+from .stats import blocking, mser, power_spectrum, uniform_velocity  # noqa: F401
+
+
+def analyze(case_dir, **kw):
+    """See :func:`fpd_fv.analysis.report.analyze`."""
+    from .report import analyze as _analyze
+
+    return _analyze(case_dir, **kw)

@@ -86,3 +86,79 @@ def drag_coefficient(t, x, F_eff, transient=0.3, n_blocks=8, a_probe=1.0,
         C_err = C * V_err / V
     return DragResult(C, C_err, float(V), V_err, float(t0), float(t[-1]), float(travel),
                       drift, nb, bool(stuck))
+
+
+@dataclass
+class SteadyDrag:
+    """Steady drag with an automatic start-transient cut (see :func:`steady_drag`).
+
+    C_D, C_D_err: None when the probe is stuck.  V_mean, V_err: mean probe x
+    velocity over [t_start, t_end] and its blocking standard error.  dV: the rms
+    fluctuation delta V_p = <(V - V_mean)^2>^1/2 of the velocity averaged over
+    intervals of length ``h``.  transient_at_limit: MSER found no steady state within
+    the first half of the run (the estimate is unreliable).  blocking_converged:
+    the window is long against the velocity correlation time.
+    """
+
+    C_D: float | None
+    C_D_err: float | None
+    V_mean: float
+    V_err: float
+    dV: float
+    t_start: float
+    t_end: float
+    travel: float
+    h: float
+    transient_at_limit: bool
+    blocking_converged: bool
+    blocking_level: int
+    stuck: bool
+
+    def as_dict(self):
+        return asdict(self)
+
+
+def steady_drag(t, x, F_eff, a_probe=1.0, transient="auto", stuck_travel=0.1,
+                mser_batch=5):
+    """C_D = F_eff / V_mean over the steady part of the run (SPEC 5.1, 5.2, 5.10).
+
+    Parameters
+    ----------
+    t, x : (n,) record times and unwrapped probe x positions (variable steps)
+    F_eff : (Omega'_0/Omega_0) F
+    a_probe : probe radius [lattice units]
+    transient : "auto": the start is cut by MSER-5 (:func:`fpd_fv.analysis.stats.mser`)
+        on the probe velocity averaged over 2^k equal intervals of the whole run
+        (at most half of the run is cut); a number in [0, 1): that fraction of the run.
+    stuck_travel : the probe is *stuck* (no C_D is given) when it travels less than
+        ``stuck_travel * a_probe`` over the window, or when V_mean does not exceed
+        twice its standard error (no measurable motion).
+
+    The error: automated blocking (:func:`fpd_fv.analysis.stats.blocking`) of the
+    equal-interval velocities in the window, propagated to first order,
+    C_D_err = C_D V_err / V_mean.
+    """
+    from .stats import blocking, mser, uniform_velocity
+
+    t = np.asarray(t, dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64)
+    tc, V, h = uniform_velocity(t, x)
+    at_limit = False
+    if transient == "auto":
+        i0, at_limit = mser(V, batch=mser_batch)
+        t0 = float(t[0] + i0 * h)
+    else:
+        t0 = float(t[0] + float(transient) * (t[-1] - t[0]))
+    tcw, Vw, hw = uniform_velocity(t, x, t0, t[-1])
+    b = blocking(Vw)
+    travel = float(np.interp(t[-1], t, x) - np.interp(t0, t, x))
+    Vm = travel / (t[-1] - t0)
+    dV = float(np.sqrt(np.mean((Vw - Vm) ** 2)))
+    stuck = bool(abs(travel) < stuck_travel * a_probe or not Vm > 2.0 * b.se)
+    if stuck:
+        C = C_err = None
+    else:
+        C = F_eff / Vm
+        C_err = C * b.se / Vm
+    return SteadyDrag(C, C_err, float(Vm), float(b.se), dV, t0, float(t[-1]), travel, hw,
+                      bool(at_limit), b.converged, b.level, stuck)

@@ -1,0 +1,179 @@
+"""PNG figures of one analysed run (matplotlib, Agg backend).
+
+Perceptually uniform colour maps: viridis / magma / cividis for magnitudes and
+Crameri's diverging "vanimo" for signed correlations.  Lengths in units of the probe
+radius a_p, the probe at the origin, drag along +x.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["make_figures"]
+
+SEQ, HOT = "viridis", "magma"
+
+
+def _diverging() -> str:
+    import matplotlib
+
+    # vanimo (matplotlib >= 3.10) is perceptually uniform; coolwarm is the fallback
+    return "vanimo" if "vanimo" in matplotlib.colormaps else "coolwarm"
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _probe_circle(ax):
+    from matplotlib.patches import Circle
+
+    ax.add_patch(Circle((0, 0), 1.0, fill=False, ec="w", lw=1.0, ls="--"))
+
+
+def _map(ax, fig, x, y, a, label, cmap=SEQ, vmin=None, vmax=None, sym=False, norm=None):
+    a = np.asarray(a, dtype=float)
+    if sym:
+        m = np.nanmax(np.abs(a)) if np.isfinite(a).any() else 1.0
+        vmin, vmax = -m, m
+    im = ax.pcolormesh(x, y, a.T, cmap=cmap, vmin=vmin if norm is None else None,
+                       vmax=vmax if norm is None else None, norm=norm, shading="nearest")
+    ax.set_aspect("equal")
+    ax.set_xlabel(r"$x / a_p$  (drag along $+x$)")
+    ax.set_ylabel(r"$y / a_p$")
+    fig.colorbar(im, ax=ax, label=label, shrink=0.85)
+    _probe_circle(ax)
+    return im
+
+
+def make_figures(outdir, ds, run, res, chain=None) -> list[Path]:
+    """Write the figures into ``outdir`` from the analysis dataset ``ds``; returns the
+    paths.  ``chain``: optional (pos, radius, PairSet, flow) force-chain snapshot."""
+    plt = _plt()
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    ap = res["a_probe"]
+    paths = []
+
+    def save(fig, name):
+        p = outdir / name
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(p)
+
+    if "V_series" in ds:
+        fig, ax = plt.subplots(layout="constrained", figsize=(7, 3.2))
+        ax.plot(ds["t_series"] / res["tau_p"] if res.get("tau_p") else ds["t_series"],
+                ds["V_series"], lw=0.6)
+        ax.axhline(1.0, color="k", lw=0.6, ls=":")
+        if res.get("tau_p"):
+            ax.axvline(res["t_average_start"] / res["tau_p"], color="C3", lw=0.8,
+                       label="steady window starts (MSER)")
+            ax.legend(loc="best", fontsize=8)
+        ax.set_xlabel(r"$t / \tau_p$,  $\tau_p = a_p / \bar V_p$")
+        ax.set_ylabel(r"$V_{px} / \bar V_p$")
+        save(fig, "velocity.png")
+    if "psd" in ds:
+        fig, ax = plt.subplots(layout="constrained", figsize=(5, 3.6))
+        f = ds["frequency_tau_p"].values
+        ok = f > 0
+        ax.loglog(f[ok], ds["psd"].values[ok])
+        ax.set_xlabel(r"frequency $f\,\tau_p$")
+        ax.set_ylabel(r"PSD of $V_{px}/\bar V_p$  [$\tau_p$]")
+        save(fig, "spectrum.png")
+    if "relative_density" in ds:
+        xb, yb = ds["x_bin"] / ap, ds["y_bin"] / ap
+        fig, ax = plt.subplots(layout="constrained", figsize=(5.4, 4.6))
+        _map(ax, fig, xb, yb, ds["relative_density"], r"host density $n(r)/n_0$")
+        ax.set_title("host density around the probe")
+        save(fig, "density.png")
+    if "G_p" in ds:
+        fig, ax = plt.subplots(layout="constrained", figsize=(5.4, 4.6))
+        _map(ax, fig, ds["x_bin"] / ap, ds["y_bin"] / ap, ds["G_p"], r"$G_p(r)$",
+             cmap=_diverging(), sym=True)
+        ax.set_title("stress correlation")
+        save(fig, "G_p.png")
+    if "G_u" in ds and np.isfinite(ds["G_u"].values).any():
+        nl = ds.sizes["lag"]
+        fig, axs = plt.subplots(1, nl, figsize=(5.2 * nl, 4.4), squeeze=False,
+                                layout="constrained")
+        for k in range(nl):
+            ax = axs[0, k]
+            _map(ax, fig, ds["x_bin"] / ap, ds["y_bin"] / ap, ds["G_u"].isel(lag=k),
+                 r"$G_u(r)$", cmap=_diverging(), sym=True)
+            ax.set_title(rf"$\Delta l_p/a_p = {float(ds['lag'][k]):.3g}$")
+        save(fig, "G_u.png")
+    if "flow_u" in ds:
+        xr_, yr_ = ds["x_rel"].values / ap, ds["y_rel"].values / ap
+        u, v = ds["flow_u"].values, ds["flow_v"].values
+        fig, axs = plt.subplots(1, 2, figsize=(11, 4.6), layout="constrained")
+        _map(axs[0], fig, xr_, yr_, np.hypot(u, v), r"$|\langle v\rangle| / \bar V_p$")
+        s = max(1, len(xr_) // 128)
+        axs[0].streamplot(xr_[::s], yr_[::s], u[::s, ::s].T, v[::s, ::s].T, color="w",
+                          density=1.2, linewidth=0.5, arrowsize=0.6)
+        axs[0].set_xlim(xr_[0], xr_[-1]); axs[0].set_ylim(yr_[0], yr_[-1])
+        axs[0].set_title("mean flow in the probe frame")
+        _map(axs[1], fig, xr_, yr_, ds["flow_dv"], r"$\delta v / \bar V_p$", cmap=SEQ)
+        axs[1].set_title("flow fluctuations")
+        save(fig, "flow.png")
+    if "dissipation" in ds:
+        from matplotlib.colors import LogNorm
+
+        d = ds["dissipation"].values
+        pos = d[d > 0]
+        norm = LogNorm(vmin=max(pos.min(), pos.max() * 1e-6), vmax=pos.max()) if pos.size else None
+        fig, ax = plt.subplots(layout="constrained", figsize=(5.4, 4.6))
+        _map(ax, fig, ds["x_rel"] / ap, ds["y_rel"] / ap, np.where(d > 0, d, np.nan),
+             r"$\langle \dot E_{diss} \rangle$ [lattice units]", cmap=HOT, norm=norm)
+        ax.set_title("mean solvent dissipation density")
+        save(fig, "dissipation.png")
+    if chain is not None:
+        save(_chain_figure(plt, run, res, *chain), "force_chains.png")
+    return paths
+
+
+def _chain_figure(plt, run, res, pos, radius, pairs, flow, t):
+    from matplotlib.collections import LineCollection, PatchCollection
+    from matplotlib.patches import Circle
+
+    L = run.L
+    ap = res["a_probe"]
+    fig, ax = plt.subplots(layout="constrained", figsize=(6.2, 5.4))
+    if flow is not None:
+        xc, yc, uc, vc = flow
+        s = max(1, len(xc) // 32)
+        ax.quiver(xc[::s] / ap, yc[::s] / ap, uc[::s, ::s].T, vc[::s, ::s].T,
+                  color="0.6", width=0.002, zorder=1)
+    circ = [Circle((p[0] / ap, p[1] / ap), r / ap) for p, r in zip(pos, radius)]
+    ax.add_collection(PatchCollection(circ, facecolor="none", edgecolor="0.35", lw=0.5,
+                                      zorder=2))
+    ax.add_patch(Circle((pos[0, 0] / ap, pos[0, 1] / ap), radius[0] / ap, fc="C3",
+                        alpha=0.4, zorder=2))
+    if len(pairs):
+        a = pos[pairs.j]
+        b = a + pairs.d  # from j towards i along the minimum image
+        segs = np.stack([a, b], axis=1) / ap
+        a2 = pos[pairs.i]
+        segs2 = np.stack([a2, a2 - pairs.d], axis=1) / ap  # the other end across a boundary
+        wrapped = np.any(np.abs(pos[pairs.i] - b) > 1e-6, axis=1)
+        segs = np.concatenate([segs, segs2[wrapped]])
+        mag = np.concatenate([pairs.magnitude, pairs.magnitude[wrapped]])
+        from matplotlib.colors import LogNorm, Normalize
+
+        lo, hi = float(mag.min()), float(mag.max())
+        norm = LogNorm(lo, hi) if lo > 0 and hi > 100 * lo else Normalize(lo, hi)
+        lc = LineCollection(segs, array=mag, cmap="plasma", norm=norm, linewidths=1.8,
+                            zorder=3)
+        ax.add_collection(lc)
+        fig.colorbar(lc, ax=ax, label=r"pair force $|F^{ij}|$ [lattice units]", shrink=0.85)
+    ax.set_xlim(0, L / ap); ax.set_ylim(0, L / ap)
+    ax.set_aspect("equal")
+    ax.set_xlabel(r"$x / a_p$"); ax.set_ylabel(r"$y / a_p$")
+    ax.set_title(f"force chains at t = {t:.4g}" + (" over the flow" if flow is not None else ""))
+    return fig

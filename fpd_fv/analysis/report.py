@@ -1,0 +1,307 @@
+"""``fpd_fv analyze CASE_DIR``: every SPEC section 5 quantity of one run.
+
+Reads only the run's files (:func:`fpd_fv.analysis.open_run`); writes
+``output/analysis.nc`` (CF-1.11), PNG figures in ``output/figures/`` and adds an
+``"analysis"`` entry to ``output/summary.json`` (when the run finished and wrote one;
+the run's own keys are left alone).
+
+Steady state: the start transient is cut by MSER-5 on the equal-interval probe
+velocity (:func:`fpd_fv.analysis.drag.steady_drag`); every time average below
+(velocity statistics, force decomposition, G_u origins) uses the same window.
+The probe-frame maps come from ``means.nc``, accumulated by the run from its start
+(the transient is a small part of a long run; they carry t_first/t_last).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .. import __version__
+from .drag import steady_drag
+from .io import open_run
+from .maps import (density_maps, displacement_correlation, dissipation_summary,
+                   flow_maps, gp_map)
+from .stats import power_spectrum, uniform_velocity
+
+__all__ = ["analyze", "main", "DEFAULT_LAGS"]
+
+#: probe travel dl_p / a_p of the displacement correlations (the study's values)
+DEFAULT_LAGS = (0.625, 15.6)
+MAX_SERIES = 1 << 16
+LAT = "lattice units (spacing 1, time rho l^2/eta_s)"
+
+
+def _window_mean(t, dt, y, t0):
+    w = np.where(t > t0, dt, 0.0)
+    return float((w * y).sum() / w.sum()) if w.sum() > 0 else math.nan
+
+
+def analyze(case_dir, lags=DEFAULT_LAGS, transient="auto", figures=True) -> dict:
+    """Analyse one run; returns the scalar results (also stored in summary.json)."""
+    run = open_run(case_dir)
+    try:
+        return _analyze(run, tuple(lags), transient, figures)
+    finally:
+        run.close()
+
+
+def _analyze(run, lags, transient, figures):
+    out = run.outdir
+    p = run.probe
+    t = p["t"].values.astype(np.float64)
+    x = p["x"].values.astype(np.float64)
+    L, ap, F_eff = run.L, run.a_probe, run.F_eff
+    drag = steady_drag(t, x, F_eff, a_probe=ap, transient=transient)
+    V = drag.V_mean
+    moving = not drag.stuck
+    tau_p = ap / V if moving else None
+    res = {
+        "version": __version__,
+        "a_probe": ap,
+        "F_eff": F_eff,
+        "C_D": drag.C_D,
+        "C_D_err": drag.C_D_err,
+        "V_mean": V,
+        "V_err": drag.V_err,
+        "stuck": drag.stuck,
+        "t_average_start": drag.t_start,
+        "t_end": drag.t_end,
+        "transient_method": "MSER-5" if transient == "auto" else f"fraction {transient}",
+        "transient_at_limit": drag.transient_at_limit,
+        "blocking_converged": drag.blocking_converged,
+        "probe_travel_over_L": drag.travel / L,
+        "tau_p": tau_p,
+        "dV_over_V": drag.dV / V if moving else None,
+    }
+    C1 = run.summary.get("C_D1")
+    if C1 and drag.C_D is not None:
+        res["C_D_ratio"] = drag.C_D / float(C1)
+        res["C_D_ratio_err"] = drag.C_D_err / float(C1)
+
+    data = {}
+    coords = {}
+    # velocity series over the whole run and spectrum over the steady window
+    tc, Vs, h = uniform_velocity(t, x, n=min(MAX_SERIES, 1 << max(1, math.ceil(
+        math.log2(max(len(t) - 1, 2))))))
+    Vref = V if moving else 1.0
+    coords["t_series"] = ("t_series", tc, {"long_name": "simulation time (interval "
+                          "midpoints)", "units": "1", "comment": LAT})
+    data["V_series"] = (("t_series",), Vs / Vref, {
+        "long_name": "probe x velocity averaged over equal intervals / V_mean"
+        if moving else "probe x velocity averaged over equal intervals", "units": "1"})
+    if moving:
+        tw, Vw, hw = uniform_velocity(t, x, drag.t_start, t[-1])
+        f, S = power_spectrum(Vw / V, hw)
+        coords["frequency"] = ("frequency", f, {"long_name": "frequency", "units": "1",
+                                                "comment": "cycles per unit time, " + LAT})
+        coords["frequency_tau_p"] = ("frequency", f * tau_p,
+                                     {"long_name": "frequency times tau_p", "units": "1"})
+        data["psd"] = (("frequency",), S / tau_p, {
+            "long_name": "one-sided power spectral density of V_px/V_mean, in units of "
+                         "tau_p (integrates over f tau_p to the variance)", "units": "1"})
+        k = int(np.argmax(S[1:]) + 1) if len(S) > 1 else 0
+        res["spectrum_peak_f_tau_p"] = float(f[k] * tau_p)
+
+    # force decomposition (x components, dt-weighted over the window, / F_eff)
+    if "fluid_fx" in p and "dt" in p:
+        dt = p["dt"].values
+        res["fluid_force_x_over_F_eff"] = _window_mean(t, dt, p["fluid_fx"].values, drag.t_start) / F_eff
+        res["solid_force_x_over_F_eff"] = _window_mean(t, dt, p["solid_fx"].values, drag.t_start) / F_eff
+
+    # probe-frame maps
+    N = int(run.attrs.get("N", run.summary.get("N", 1)))
+    m = run.means
+    if m is not None and int(m["n_samples"]) > 0:
+        res["map_samples"] = int(m["n_samples"])
+        coords["x_bin"] = ("x_bin", m["x_bin"].values, dict(m["x_bin"].attrs))
+        coords["y_bin"] = ("y_bin", m["y_bin"].values, dict(m["y_bin"].attrs))
+        dm = density_maps(m, L, N - 1)
+        for name in dm.data_vars:
+            data[name] = (("x_bin", "y_bin"), dm[name].values, dict(dm[name].attrs))
+        g = gp_map(m)
+        data["G_p"] = (("x_bin", "y_bin"), g.values, dict(g.attrs))
+        if moving:
+            fm = flow_maps(m, V)
+            if fm is not None:
+                coords["x_rel"] = ("x_rel", m["x_rel"].values, dict(m["x_rel"].attrs))
+                coords["y_rel"] = ("y_rel", m["y_rel"].values, dict(m["y_rel"].attrs))
+                for name in fm.data_vars:
+                    data[name] = (("x_rel", "y_rel"), fm[name].values, dict(fm[name].attrs))
+        ds_ = dissipation_summary(m)
+        if ds_ is not None:
+            dmap, tot, std, visc = ds_
+            coords.setdefault("x_rel", ("x_rel", m["x_rel"].values, dict(m["x_rel"].attrs)))
+            coords.setdefault("y_rel", ("y_rel", m["y_rel"].values, dict(m["y_rel"].attrs)))
+            data["dissipation"] = (("x_rel", "y_rel"), dmap.values, {
+                "long_name": "mean solvent dissipation density 1/2 eta_s Gamma:Gamma in "
+                             "the fluid, probe frame", "units": "1", "comment": LAT})
+            res["dissipation_total"] = tot
+            res["dissipation_total_std"] = std
+            res["viscous_dissipation_total"] = visc
+            if moving and math.isfinite(run.F):
+                # steady power balance: the drag's work F V_p is dissipated viscously
+                res["dissipation_power_ratio"] = visc / (run.F * V)
+
+    # displacement correlations from the trajectories
+    pt = run.particles
+    if pt is not None and moving and pt.sizes.get("t", 0) > 1 and N > 1:
+        nb = int(m.attrs["n_bins"]) if m is not None else int(min(L, 256))
+        if "x_bin" not in coords:
+            b = -0.5 * L + (np.arange(nb) + 0.5) * L / nb
+            coords["x_bin"] = ("x_bin", b, {"long_name": "x of the bin centre relative to "
+                               "the probe", "units": "1"})
+            coords["y_bin"] = ("y_bin", b, {"long_name": "y of the bin centre relative to "
+                               "the probe", "units": "1"})
+        lag_t = [lg * ap / V for lg in lags]
+        G, C, used = displacement_correlation(
+            pt["t"].values, pt["x_unwrapped"].values, pt["y_unwrapped"].values,
+            pt["x"].values, pt["y"].values, L, lag_t, nb, t_start=drag.t_start)
+        coords["lag"] = ("lag", np.asarray(lags, dtype=float),
+                         {"long_name": "probe travel dl_p / a_p of the lag", "units": "1"})
+        data["lag_time"] = (("lag",), used, {"long_name": "realised lag (mean over "
+                            "origins; NaN: run too short)", "units": "1", "comment": LAT})
+        data["G_u"] = (("lag", "x_bin", "y_bin"), G, {
+            "long_name": "displacement correlation G_u (mean over hosts in the bin of "
+                         "u_0.u_i/|u_0|^2)", "units": "1"})
+        res["G_u_lags_travel"] = [float(u * V / ap) if np.isfinite(u) else None for u in used]
+
+    # force-chain snapshot (last particle record; flow from the nearest field snapshot)
+    chain = None
+    if pt is not None and pt.sizes.get("t", 0) > 0 and N > 1:
+        from .forces import pair_forces
+
+        pos = np.stack([pt["x"].values[-1], pt["y"].values[-1]], axis=-1).astype(float)
+        radius = pt["radius"].values
+        pot = run.case.get("potential", {})
+        pairs = pair_forces(pos, radius, L, pot.get("epsilon", 1.0), pot.get("cutoff", 1.5))
+        tsnap = float(pt["t"].values[-1])
+        flow = None
+        fl = run.fields
+        if fl is not None and fl.sizes.get("t", 0) > 0:
+            k = int(np.argmin(np.abs(fl["t"].values - tsnap)))
+            u = fl["u"].isel(t=k).values.astype(float)
+            v = fl["v"].isel(t=k).values.astype(float)
+            uc = 0.5 * (u + np.roll(u, -1, axis=0))
+            vc = 0.5 * (v + np.roll(v, -1, axis=1))
+            flow = (fl["x_center"].values, fl["y_center"].values, uc, vc)
+        chain = (pos, radius, pairs, flow, tsnap)
+        res["force_chain_time"] = tsnap
+        res["force_chain_pairs"] = len(pairs)
+        res["force_chain_max"] = float(pairs.magnitude.max()) if len(pairs) else 0.0
+
+    ds = xr.Dataset({k: xr.Variable(*v) for k, v in data.items()},
+                    coords={k: xr.Variable(*v) for k, v in coords.items()})
+    ds.attrs = {
+        "Conventions": "CF-1.11",
+        "title": f"fpd_fv analysis ({run.method}, L={L})",
+        "institution": "fpd_fv simulation",
+        "source": f"fpd_fv {__version__} (fpd_fv.analysis)",
+        "history": f"{time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())} fpd_fv analyze",
+        "references": "Tanaka & Araki, Phys. Rev. Lett. 85, 1338 (2000)",
+        "comment": "probe frame: positions relative to the probe (minimum image), drag "
+                   "along +x; " + LAT,
+        "case": json.dumps(run.case, sort_keys=True),
+    }
+    for k, v in res.items():
+        if v is None or isinstance(v, (list, dict)):
+            continue
+        ds.attrs[k] = int(v) if isinstance(v, bool) else v
+    enc = {name: {"zlib": True, "complevel": 4, "_FillValue": None}
+           for name in list(ds.data_vars) + list(ds.coords)}
+    for name in ds.data_vars:
+        if ds[name].dtype == np.float64 and ds[name].ndim >= 2:
+            enc[name]["dtype"] = "float32"
+    for name in ds.data_vars:  # NaN marks "no data" in maps
+        if np.issubdtype(ds[name].dtype, np.floating):
+            enc[name]["_FillValue"] = np.float32(np.nan) if enc[name].get("dtype") == "float32" else np.nan
+    ds.to_netcdf(out / "analysis.nc", engine="netcdf4", encoding=enc)
+
+    if figures:
+        from .plots import make_figures
+
+        paths = make_figures(out / "figures", ds, run, res, chain)
+        res["figures"] = [os.path.relpath(q, out) for q in paths]
+    s_path = out / "summary.json"
+    if s_path.exists():
+        summary = json.loads(s_path.read_text(encoding="utf-8"))
+        summary["analysis"] = res
+        _write_json_atomic(s_path, summary)
+    return res
+
+
+def _clean(obj):
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if hasattr(obj, "tolist"):
+        return _clean(obj.tolist())
+    return obj
+
+
+def _write_json_atomic(path: Path, data) -> None:
+    text = json.dumps(_clean(data), indent=2, sort_keys=True, allow_nan=False) + "\n"
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def main(argv=None) -> int:
+    """``fpd_fv analyze CASE_DIR [--lags L1 L2 ...] [--transient auto|FRACTION]
+    [--no-figures]``; exit 0 done, 1 analysis failed, 2 bad usage / no run."""
+    ap = argparse.ArgumentParser(
+        prog="fpd_fv analyze",
+        description="Analyse a finished (or partial) run: C_D with errors, velocity "
+                    "fluctuations, probe-frame maps, G_p, G_u, dissipation, force chains.")
+    ap.add_argument("case_dir", metavar="CASE_DIR", help="case directory (or its output/)")
+    ap.add_argument("--lags", type=float, nargs="+", default=list(DEFAULT_LAGS),
+                    help="G_u lags as probe travel dl_p/a_p (default: 0.625 15.6)")
+    ap.add_argument("--transient", default="auto",
+                    help='"auto" (MSER-5) or the fraction of the run to discard')
+    ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    args = ap.parse_args(argv)
+    transient = args.transient
+    if transient != "auto":
+        try:
+            transient = float(transient)
+            if not 0.0 <= transient < 1.0:
+                raise ValueError
+        except ValueError:
+            print(f'fpd_fv: error: --transient {args.transient}: must be "auto" or a '
+                  "fraction in [0, 1)", file=sys.stderr)
+            return 2
+    try:
+        res = analyze(args.case_dir, lags=args.lags, transient=transient,
+                      figures=not args.no_figures)
+    except FileNotFoundError as exc:
+        print(f"fpd_fv: error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # noqa: BLE001 - one line for the user
+        print(f"fpd_fv: error: analysis failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
+    if res["stuck"]:
+        head = "probe stuck (no C_D)"
+    else:
+        head = f"C_D = {res['C_D']:.5g} +/- {res['C_D_err']:.2g}"
+        if "C_D_ratio" in res:
+            head += f"  (C_D/C_D1 = {res['C_D_ratio']:.4g})"
+    print(f"{head}  window t >= {res['t_average_start']:.4g}  -> "
+          f"{Path(args.case_dir)} analysis.nc")
+    return 0

@@ -1,0 +1,147 @@
+"""Time-series statistics: uniform resampling, blocking errors, MSER truncation,
+power spectra (numpy/scipy only).
+
+Conventions: a velocity series comes from positions.  The run records the probe
+position after every (variable) step, and every step moves it by exactly ``dt V``,
+so ``x(t)`` is piecewise linear between records and the mean velocity over any
+interval is a difference of interpolated positions.  :func:`uniform_velocity` uses
+that to turn a variable-step record into velocities averaged over equal intervals,
+the input every estimator below assumes.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+__all__ = ["uniform_velocity", "blocking", "BlockingResult", "mser", "power_spectrum",
+           "ar1_standard_error"]
+
+
+def uniform_velocity(t, x, t0=None, t1=None, n=None):
+    """Mean velocities over ``n`` equal intervals of [t0, t1].
+
+    t (m,) strictly increasing record times, x (m,) positions (unwrapped) at them.
+    ``n`` defaults to the smallest power of two >= the number of records inside the
+    window (intervals no longer than the mean step).  Returns ``(tc, V, h)``: the
+    interval midpoints (n,), mean velocities (n,) and the interval length h.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64)
+    t0 = t[0] if t0 is None else float(t0)
+    t1 = t[-1] if t1 is None else float(t1)
+    if n is None:
+        m = int(np.count_nonzero((t >= t0) & (t <= t1)))
+        n = 1 << max(1, math.ceil(math.log2(max(m - 1, 2))))
+    edges = np.linspace(t0, t1, n + 1)
+    xe = np.interp(edges, t, x)
+    h = (t1 - t0) / n
+    return 0.5 * (edges[1:] + edges[:-1]), np.diff(xe) / h, h
+
+
+@dataclass
+class BlockingResult:
+    """mean, its standard error ``se``, the blocking level chosen (block length
+    ``2**level`` samples), ``n_blocks`` at that level and ``converged`` (False when
+    even the coarsest level failed the test: the series is too short for its
+    correlation time and ``se`` is a lower bound)."""
+
+    mean: float
+    se: float
+    level: int
+    n_blocks: int
+    converged: bool
+
+    def as_dict(self):
+        return asdict(self)
+
+
+def blocking(y) -> BlockingResult:
+    """Standard error of the mean of a correlated stationary series by automated
+    blocking (Jonsson, Phys. Rev. E 98, 043304 (2018)).
+
+    The series is truncated to its last 2^d samples and repeatedly halved by
+    averaging neighbours (Flyvbjerg & Petersen 1989).  At level k the statistic
+    M_k = sum_{j >= k} n_j (gamma_j / s_j^2)^2 (gamma: lag-1 autocovariance, s^2:
+    variance, n_j samples at level j) is chi^2 distributed with d - k degrees of
+    freedom once the blocks are uncorrelated; the first level with M_k below the 99 %
+    quantile gives se^2 = s_k^2 / n_k.
+    """
+    from scipy.stats import chi2
+
+    y = np.asarray(y, dtype=np.float64)
+    d = int(math.floor(math.log2(len(y)))) if len(y) >= 2 else 0
+    if d < 1:
+        return BlockingResult(float(np.mean(y)) if len(y) else math.nan, math.nan, 0, len(y), False)
+    x = y[len(y) - (1 << d):]
+    mu = float(x.mean())
+    s2 = np.zeros(d)
+    gam = np.zeros(d)
+    ns = np.zeros(d, dtype=np.int64)
+    for k in range(d):
+        n = len(x)
+        ns[k] = n
+        s2[k] = x.var()
+        gam[k] = np.sum((x[:-1] - mu) * (x[1:] - mu)) / n
+        x = 0.5 * (x[0::2] + x[1::2])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        terms = ns * np.where(s2 > 0, gam / s2, 0.0) ** 2
+    M = np.cumsum(terms[::-1])[::-1]
+    q = chi2.ppf(0.99, np.arange(d, 0, -1))
+    ok = np.nonzero(M < q)[0]
+    # at least 8 blocks at the chosen level: with fewer, s_k^2 itself is too noisy
+    k_max = max(0, d - 3)
+    if len(ok) and ok[0] <= k_max:
+        k, conv = int(ok[0]), True
+    else:
+        k, conv = k_max, False
+    se = math.sqrt(s2[k] / ns[k]) if s2[k] > 0 else 0.0
+    return BlockingResult(mu, se, k, int(ns[k]), conv)
+
+
+def mser(y, batch=1, max_fraction=0.5):
+    """Truncation point of the start transient by the MSER rule (White, Simulation
+    69, 323 (1997)); ``batch = 5`` is MSER-5.
+
+    Batch means z_b of ``batch`` samples; for each candidate d (in batches, at most
+    ``max_fraction`` of them) MSER(d) = sum_{b >= d} (z_b - zbar_d)^2 / (n_b - d)^2,
+    the squared standard error of the truncated mean neglecting correlations; the
+    minimiser balances the bias of keeping the transient against the variance of
+    discarding data.  Returns ``(i0, at_limit)``: the first sample to keep and whether
+    the minimum sat at the ``max_fraction`` limit (no clear steady state).
+    """
+    y = np.asarray(y, dtype=np.float64)
+    nb = len(y) // batch
+    if nb < 4:
+        return 0, False
+    z = y[:nb * batch].reshape(nb, batch).mean(axis=1)
+    # suffix sums give every truncated mean and variance in O(n)
+    rs = np.cumsum(z[::-1])[::-1]
+    rs2 = np.cumsum((z * z)[::-1])[::-1]
+    cnt = nb - np.arange(nb)
+    dmax = max(1, int(max_fraction * nb))
+    m = rs[:dmax] / cnt[:dmax]
+    ss = rs2[:dmax] - cnt[:dmax] * m * m
+    stat = ss / cnt[:dmax] ** 2
+    d = int(np.argmin(stat))
+    return d * batch, d >= dmax - 1
+
+
+def power_spectrum(y, h, nperseg=None):
+    """One-sided power spectral density of ``y`` (mean removed) sampled every ``h``,
+    by Welch's method (Hann windows, 50 % overlap).  Returns ``(f, S)`` with f in
+    cycles per unit time and sum(S) df = var(y)."""
+    from scipy.signal import welch
+
+    y = np.asarray(y, dtype=np.float64)
+    if nperseg is None:
+        nperseg = min(len(y), max(16, 1 << max(4, int(math.log2(max(len(y), 2))) - 3)))
+    f, S = welch(y - y.mean(), fs=1.0 / h, nperseg=nperseg, detrend="constant")
+    return f, S
+
+
+def ar1_standard_error(sigma, rho, n):
+    """Exact-for-large-n standard error of the mean of an AR(1) series of marginal
+    std ``sigma`` and lag-1 correlation ``rho``: sigma sqrt((1 + rho) / ((1 - rho) n))."""
+    return sigma * math.sqrt((1.0 + rho) / ((1.0 - rho) * n))
