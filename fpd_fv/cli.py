@@ -40,6 +40,7 @@ SUMMARY_FILE = "summary.json"
 LOG_FILE = "run.log"
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_BLOWUP = 3  # non-finite or runaway state; the last good checkpoint is kept
 
 #: name -> handler(argv) -> exit code
 SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {}
@@ -121,7 +122,8 @@ def run_command(argv: list[str]) -> int:
         check_supported = None
     if check_supported is not None:
         try:
-            check_supported(case)
+            # a running case, or a checkpoint that cannot be resumed, is refused here
+            check_supported(case, None if args.overwrite else outdir)
         except CaseError as exc:
             error(str(exc))
             return EXIT_USAGE
@@ -146,11 +148,26 @@ def run_command(argv: list[str]) -> int:
         print(f"{PROG}: interrupted; {outdir} keeps the partial run (no {SUMMARY_FILE})",
               file=sys.stderr)
         return EXIT_INTERRUPTED
-    except CaseError as exc:  # the solver found a problem with the case itself
-        log.error("%s", exc, extra=_FILE_ONLY)
-        error(str(exc))
-        return EXIT_USAGE
-    except Exception as exc:  # noqa: BLE001 - one line here, the traceback in run.log
+    except Exception as exc:  # noqa: BLE001
+        sim = sys.modules.get("fpd_fv.simulation")
+        BlowUp, Interrupted, OutputFailure = (getattr(sim, n, ()) for n in
+                                              ("BlowUp", "Interrupted", "OutputFailure"))
+        if isinstance(exc, Interrupted):
+            log.warning("%s", exc, extra=_FILE_ONLY)
+            error(str(exc))
+            return 128 + exc.signum
+        if isinstance(exc, BlowUp):
+            log.error("%s", exc, extra=_FILE_ONLY)
+            error(str(exc))
+            return EXIT_BLOWUP
+        if isinstance(exc, OutputFailure):
+            log.error("%s", exc, exc_info=True, extra=_FILE_ONLY)
+            error(str(exc))
+            return EXIT_FAILED
+        if isinstance(exc, CaseError):  # the solver found a problem with the case itself
+            log.error("%s", exc, extra=_FILE_ONLY)
+            error(str(exc))
+            return EXIT_USAGE
         log.error("run failed", exc_info=True, extra=_FILE_ONLY)
         error(f"run failed: {type(exc).__name__}: {exc} (traceback in {outdir / LOG_FILE})")
         return EXIT_FAILED
@@ -214,6 +231,9 @@ def write_json_atomic(path: Path, data: Any) -> Path:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; summaries are for all
         os.replace(tmp, path)
     except BaseException:
         try:

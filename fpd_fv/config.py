@@ -171,6 +171,25 @@ class Solver:
 
 
 @dataclass(frozen=True)
+class Output:
+    """What is written and how often (schedules in simulated time are deterministic,
+    so a resumed run writes exactly the records of an uninterrupted one).
+
+    probe_every [steps]: probe time series cadence.  particles_every [tau]: particle
+    snapshots (particles.nc; 0 = none).  fields_every [tau]: FPD field snapshots
+    (fields.nc; 0 = none).  means_every [tau]: probe-frame accumulators (means.nc).
+    checkpoint_every [wall seconds]: checkpoint cadence (and at start, end, SIGINT,
+    SIGTERM).
+    """
+
+    probe_every: int
+    particles_every: float
+    fields_every: float
+    means_every: float
+    checkpoint_every: float
+
+
+@dataclass(frozen=True)
 class RDParams:
     """RD friction overrides zeta_A, zeta_B [force / velocity per unit length]; None
     (the default) takes C_D^(1)(L, a) from the calibration table (SPEC section 4)."""
@@ -266,6 +285,13 @@ _SECTIONS: dict[str, tuple[type, tuple[_Key, ...]]] = {
         _Key("rebuild_eta_change", "float", 0.3, **_POS),
         _Key("rebuild_iter_factor", "float", 2.0, lo=1.0, lo_open=True),
     )),
+    "output": (Output, (
+        _Key("probe_every", "int", 1, lo=1),
+        _Key("particles_every", "float", 10.0, lo=0.0),
+        _Key("fields_every", "float", 250.0, lo=0.0),
+        _Key("means_every", "float", 5.0, **_POS),
+        _Key("checkpoint_every", "float", 300.0, **_POS),
+    )),
     "rd": (RDParams, (
         _Key("zeta_A", "float", None, optional=True, **_POS),
         _Key("zeta_B", "float", None, optional=True, **_POS),
@@ -298,6 +324,7 @@ class Case:
     run: Run
     solver: Solver
     rd: RDParams
+    output: Output
     case_dir: Path | None = field(default=None, compare=False)
 
     @property

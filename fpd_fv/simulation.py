@@ -11,13 +11,16 @@ to land on ``t_end``.
 """
 from __future__ import annotations
 
+import json
 import logging
 import math
+import signal
 import time
+from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from . import __version__, checkpoint
 from .analysis.drag import drag_coefficient
 from .methods import get_method
 
@@ -28,25 +31,6 @@ EXPLICIT_DT = 0.004  # published explicit time step (SPEC section 3)
 
 class BlowUp(RuntimeError):
     """Non-finite or runaway state; the message names the step, time and quantity."""
-
-
-def check_supported(case):
-    """Raise CaseError for a valid case that this version cannot run yet."""
-    from .config import CaseError
-    from .methods import METHODS, get_method
-
-    try:
-        get_method(case.method)
-    except KeyError:
-        raise CaseError(f'case.toml: method = "{case.method}": not available in fpd_fv '
-                        f'{__version__} yet (allowed now: {", ".join(sorted(METHODS))})') from None
-    if case.method == "rd":  # RD needs its friction: the [rd] overrides or the table
-        from .calibration import case_friction
-
-        try:
-            case_friction(case)
-        except LookupError as exc:
-            raise CaseError(f'case.toml: method = "rd": {exc}') from None
 
 
 def initial_state(case):
@@ -107,159 +91,304 @@ def single_threaded_blas():
     return threadpool_limits(limits=1, user_api="blas")
 
 
+class Interrupted(RuntimeError):
+    """SIGINT or SIGTERM: a checkpoint was written; running the case again resumes it."""
+
+    def __init__(self, signum, step, t):
+        self.signum = signum
+        name = signal.Signals(signum).name
+        super().__init__(f"{name}: checkpoint written at step {step}, t = {t:.6g}; run the "
+                         f"case again to resume")
+
+
+class OutputFailure(RuntimeError):
+    """Output or checkpoint could not be written (disk full, permissions)."""
+
+
+class _StopFlag:
+    """SIGINT/SIGTERM handlers that only raise a flag the run loop polls each step."""
+
+    def __init__(self):
+        self.signum = None
+        self._old = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread: leave the handlers alone
+                pass
+        return self
+
+    def _handle(self, signum, frame):
+        self.signum = signum
+
+    def __exit__(self, *exc):
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def check_supported(case, outdir=None):
+    """Raise CaseError for a valid case this version cannot run, a case directory that
+    is being run, or a checkpoint in ``outdir`` that cannot be resumed."""
+    from .config import CaseError
+    from .methods import METHODS, get_method
+
+    try:
+        get_method(case.method)
+    except KeyError:
+        raise CaseError(f'case.toml: method = "{case.method}": not available in fpd_fv '
+                        f'{__version__} yet (allowed now: {", ".join(sorted(METHODS))})') from None
+    if case.method == "rd":
+        from .calibration import case_friction
+
+        try:
+            case_friction(case)
+        except LookupError as exc:
+            raise CaseError(f"case.toml: RD needs the friction zeta_A, zeta_B: {exc}") from None
+    if outdir is not None and Path(outdir).is_dir():
+        try:
+            checkpoint.RunLock(outdir).check()
+            if checkpoint.exists(outdir):
+                checkpoint.load(outdir, case)
+        except checkpoint.CheckpointError as exc:
+            raise CaseError(f"{Path(outdir).parent.name}/output: {exc}") from None
+
+
 def run_case(case, outdir, progress=None):
-    """Run ``case`` to ``t_end``; write ``probe.nc`` into ``outdir``; return the summary."""
-    with single_threaded_blas():
-        return _run_case(case, outdir, progress)
+    """Run ``case`` to ``t_end`` in ``outdir`` (resuming its checkpoint if there is one).
+
+    Writes probe.nc, particles.nc, fields.nc (FPD), means.nc and checkpoints; returns
+    the summary dict.  Raises Interrupted (SIGINT/SIGTERM, after a checkpoint), BlowUp
+    (non-finite or runaway state; the last good checkpoint is kept), OutputFailure.
+    """
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    try:
+        lock = checkpoint.RunLock(outdir).acquire()
+    except checkpoint.CheckpointError as exc:
+        from .config import CaseError
+
+        raise CaseError(str(exc)) from None
+    try:
+        with single_threaded_blas(), _StopFlag() as stop:
+            return Runner(case, outdir, progress, stop).run()
+    finally:
+        lock.release()
 
 
-def _run_case(case, outdir, progress=None):
-    wall0 = time.perf_counter()
-    check_supported(case)
-    pos, radius, counts = initial_state(case)
-    Method = get_method(case.method)
-    m = Method(case, pos, radius, interactions_for(case, radius))
-    r = case.run
-    dt_fixed = fixed_dt(case)
-    log.info("fpd_fv %s: method=%s scheme=%s L=%d N=%d phi=%.4f F=%g t_end=%g",
-             __version__, case.method, case.scheme, case.system.L, len(radius),
-             counts["phi"], case.drive.F, r.t_end)
-    log.info("shape factors of the probe: Omega=%.6f Omega'=%.6f  F_eff=%.6f",
-             m.Omega0, m.Omega0p, m.F_eff)
-    if dt_fixed is not None:
-        log.info("time step: fixed dt=%g", dt_fixed)
-    else:
-        log.info("time step: adaptive, dt_init=%g dt_max=%g cfl=%g max_disp=%g growth=%g",
-                 r.dt_init, r.dt_max, r.cfl, r.max_disp, r.dt_growth)
-    rec = {k: [] for k in ("t", "dt", "x", "y", "vx", "vy", "fluid_fx", "fluid_fy",
-                           "solid_fx", "solid_fy")}
-    rec["t"].append(0.0); rec["dt"].append(0.0)
-    rec["x"].append(m.pos[0, 0]); rec["y"].append(m.pos[0, 1])
-    for k in ("vx", "vy", "fluid_fx", "fluid_fy", "solid_fx", "solid_fy"):
-        rec[k].append(0.0)
-    dt = dt_fixed if dt_fixed is not None else r.dt_init
-    dt_min, dt_max_used = math.inf, 0.0
-    kinds = {}
-    t_end = r.t_end
-    while m.t < t_end * (1 - 1e-12):
-        if dt_fixed is None:
-            dt = min(r.dt_max, dt, m.max_dt(r.cfl, r.max_disp))
-        h = min(dt, t_end - m.t)
-        info = m.step(h)
-        dt_min = min(dt_min, h)
-        dt_max_used = max(dt_max_used, h)
-        kinds[info.solver_kind] = kinds.get(info.solver_kind, 0) + 1
+class Runner:
+    """One run of a case: start or resume, the step loop, output, checkpoints, summary."""
+
+    def __init__(self, case, outdir, progress, stop):
+        self.case, self.outdir, self.progress, self.stop = case, Path(outdir), progress, stop
+        check_supported(case)
+        pos, radius, self.counts = initial_state(case)
+        self.radius = radius
+        self.m = get_method(case.method)(case, pos, radius, interactions_for(case, radius))
+        self.species = np.where(radius == case.system.a_A, 0, 1).astype(np.int8)
+        r = case.run
+        self.dt_fixed = fixed_dt(case)
+        self.loop = {"dt": self.dt_fixed if self.dt_fixed is not None else r.dt_init,
+                     "dt_min": math.inf, "dt_max": 0.0, "next_particles": 0.0,
+                     "next_fields": 0.0, "next_means": 0.0, "wall": 0.0}
+        self.kinds = {}
+        self.fields = hasattr(self.m, "fluid")
+
+    # -- state -----------------------------------------------------------------
+    def _state(self):
+        d = {f"m.{k}": v for k, v in self.m.state_dict().items()}
+        d.update({f"loop.{k}": v for k, v in self.loop.items()})
+        d["loop.kinds"] = np.array(json.dumps(self.kinds))
+        d["loop.counts"] = np.array(json.dumps(self.out.counts()))
+        return d
+
+    def checkpoint(self):
+        self.loop["wall"] = self.wall_before + (time.perf_counter() - self.wall0)
+        try:
+            self.out.flush()
+            checkpoint.save(self.outdir, self._state(), self.case, self.m.nstep, self.m.t)
+        except OSError as exc:
+            raise OutputFailure(f"cannot write output or checkpoint in {self.outdir} ({exc}); "
+                                f"the last complete checkpoint is kept") from exc
+        self.last_checkpoint = time.perf_counter()
+
+    def _resume(self):
+        meta, st = checkpoint.load(self.outdir, self.case)
+        for msg in meta.get("fallback", []):
+            log.warning("newest checkpoint unusable (%s); resuming from the previous one", msg)
+        self.m.load_state_dict({k[2:]: v for k, v in st.items() if k.startswith("m.")})
+        for k in self.loop:
+            self.loop[k] = float(st[f"loop.{k}"])
+        self.kinds = json.loads(str(st["loop.kinds"]))
+        log.info("resumed from checkpoint at step %d, t = %.6g", meta["step"], meta["t"])
+        return json.loads(str(st["loop.counts"]))
+
+    # -- records -----------------------------------------------------------------
+    def _trace(self):
+        it = self.m.interactions
+        if it is None:
+            return np.zeros(len(self.radius))
+        return it.stress[:, 0, 0] + it.stress[:, 1, 1]
+
+    def _records(self, info):
+        m, o, out, loop = self.m, self.case.output, self.out, self.loop
+        if info is not None and (m.nstep % o.probe_every == 0 or m.t >= self.case.run.t_end):
+            out.probe(info.t, info.dt, info.probe_x, info.probe_y, info.probe_vx,
+                      info.probe_vy, info.fluid_fx, info.fluid_fy, info.solid_fx, info.solid_fy)
+        t = m.t
+        if o.particles_every > 0 and t >= loop["next_particles"]:
+            out.particles(t, m.pos, m.vel, self._trace())
+            loop["next_particles"] = _next(loop["next_particles"], o.particles_every, t)
+        if self.fields and o.fields_every > 0 and t >= loop["next_fields"]:
+            fl, pr = m.fluid, m.prof
+            out.fields(t, fl.u, fl.v, fl.p, pr.sumphi_c, pr.eta_c, pr.eta_n)
+            loop["next_fields"] = _next(loop["next_fields"], o.fields_every, t)
+        if info is not None and t >= loop["next_means"]:
+            kw = {}
+            if self.fields:
+                kw = dict(u=m.fluid.u, v=m.fluid.v, eta_c=m.prof.eta_c, eta_n=m.prof.eta_n,
+                          sumphi_c=m.prof.sumphi_c)
+            out.means.add(t, np.mod(m.pos, self.case.system.L), self._trace(), **kw)
+            loop["next_means"] = _next(loop["next_means"], o.means_every, t)
+
+    def _guard(self, info, h):
+        m = self.m
+        bad = None
         if not (math.isfinite(info.probe_vx) and math.isfinite(info.probe_vy)):
-            raise BlowUp(f"step {m.nstep}, t = {m.t:.6g}: probe velocity is not finite")
-        rec["t"].append(info.t); rec["dt"].append(h)
-        rec["x"].append(info.probe_x); rec["y"].append(info.probe_y)
-        rec["vx"].append(info.probe_vx); rec["vy"].append(info.probe_vy)
-        rec["fluid_fx"].append(info.fluid_fx); rec["fluid_fy"].append(info.fluid_fy)
-        rec["solid_fx"].append(info.solid_fx); rec["solid_fy"].append(info.solid_fy)
-        C_run = m.F_eff / info.probe_vx if info.probe_vx > 0 else float("nan")
-        if m.nstep % r.log_every == 0:
-            log.info("step %d t=%.4f dt=%.4g Vx=%.6e C_D(inst)=%.5g solver=%s its=%d",
-                     m.nstep, m.t, h, info.probe_vx, C_run, info.solver_kind, info.solver_iters)
-        if progress is not None:
-            progress.update(m.nstep, m.t, h, info.probe_vx, C_run)
-        if dt_fixed is None:
-            dt = h * r.dt_growth if h == dt else dt
-    if progress is not None:
-        progress.close()
-    wall = time.perf_counter() - wall0
-    arr = {k: np.asarray(v) for k, v in rec.items()}
-    drag = drag_coefficient(arr["t"], arr["x"], m.F_eff, transient=r.transient,
-                            a_probe=case.a_probe, stuck_travel=r.stuck_travel)
-    solver = getattr(m, "solver", None)
-    summary = {
-        "method": case.method,
-        "scheme": case.scheme,
-        "version": __version__,
-        "L": case.system.L,
-        "phi": counts["phi"],
-        "phi_requested": case.system.phi,
-        "N": int(len(radius)),
-        "N_A": counts["N_A"],
-        "N_B": counts["N_B"],
-        "F": case.drive.F,
-        "F_eff": m.F_eff,
-        "a_probe": case.a_probe,
-        "Omega_probe": m.Omega0,
-        "Omega2_probe": m.Omega0p,
-        "steps": m.nstep,
-        "t_end": m.t,
-        "dt_min": dt_min,
-        "dt_max": dt_max_used,
-        "C_D": drag.C_D,
-        "C_D_err": drag.C_D_err,
-        "C_D_hydro": (case.drive.F / drag.V_mean) if drag.C_D is not None else None,
-        "C_D_hydro_err": (drag.C_D_err * m.Omega0 / m.Omega0p) if drag.C_D is not None else None,
-        "V_mean": drag.V_mean,
-        "V_err": drag.V_err,
-        "t_average_start": drag.t_start,
-        "steady_drift": drag.drift,
-        "probe_travel": drag.travel / case.system.L,
-        "stuck": drag.stuck,
-        "fluid_force_x_mean": _window_mean(arr, "fluid_fx", drag.t_start) / m.F_eff,
-        "solid_force_x_mean": _window_mean(arr, "solid_fx", drag.t_start) / m.F_eff,
-        "solver_steps": kinds,
-        "wall_seconds": wall,
-    }
-    if solver is not None:
-        summary.update(amg_builds=solver.n_builds,
-                       solver_mean_iters=solver.total_iters / max(solver.n_solves, 1))
-        log.info("viscous solves: %d (%s), AMG builds: %d, mean CG iterations %.2f",
-                 solver.n_solves, kinds, solver.n_builds, summary["solver_mean_iters"])
-    from .calibration import reference_fields  # C_D1, C_D_ratio (and RD's zeta)
+            bad = "the probe velocity is not finite"
+        else:
+            vmax = float(np.abs(m.vel).max())
+            if not math.isfinite(vmax) or vmax * h > 1.0:
+                bad = f"a particle moved {vmax * h:.3g} lattice units in one step (runaway)"
+            elif self.fields and m.nstep % 10 == 0 and not math.isfinite(m.fluid.max_speed()):
+                bad = "the fluid velocity is not finite"
+        if bad:
+            raise BlowUp(f"step {m.nstep}, t = {m.t:.6g}: {bad}; stopped, the last good "
+                         f"checkpoint is kept")
 
-    summary.update(reference_fields(case, m, drag.C_D))
-    log.info("C_D = %s +- %s over t in [%.1f, %.1f], drift %.2e, wall %.1f s",
-             drag.C_D, drag.C_D_err, drag.t_start, drag.t_end, drag.drift, wall)
-    write_probe(outdir / "probe.nc", arr, case, summary)
-    return summary
+    # -- main loop ---------------------------------------------------------------
+    def run(self):
+        case, m, r, loop = self.case, self.m, self.case.run, self.loop
+        self.wall0 = time.perf_counter()
+        start = self._resume() if checkpoint.exists(self.outdir) else None
+        self.wall_before = loop["wall"]
+        self._log_header(start is not None)
+        from .output import RunOutput
+
+        try:
+            self.out = RunOutput(self.outdir, case, case.method, case.system.L, self.radius,
+                                 self.species, m.F_eff, extra_attrs={"fpd_fv_version": __version__},
+                                 start=start)
+        except OSError as exc:
+            raise OutputFailure(f"cannot open the output files in {self.outdir} ({exc})") from exc
+        try:
+            if start is None:
+                self.out.probe(0.0, 0.0, m.pos[0, 0], m.pos[0, 1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+                self._records(None)
+                self.checkpoint()
+            self.last_checkpoint = time.perf_counter()
+            self._loop()
+            self.checkpoint()
+        finally:
+            self.out.close()
+        return self.summary()
+
+    def _loop(self):
+        case, m, r, loop = self.case, self.m, self.case.run, self.loop
+        every = case.output.checkpoint_every
+        while m.t < r.t_end * (1 - 1e-12):
+            if self.stop.signum is not None:
+                self.checkpoint()
+                raise Interrupted(self.stop.signum, m.nstep, m.t)
+            dt = loop["dt"]
+            if self.dt_fixed is None:
+                dt = min(r.dt_max, dt, m.max_dt(r.cfl, r.max_disp))
+            h = min(dt, r.t_end - m.t)
+            info = m.step(h)
+            self._guard(info, h)
+            loop["dt_min"] = min(loop["dt_min"], h)
+            loop["dt_max"] = max(loop["dt_max"], h)
+            self.kinds[info.solver_kind] = self.kinds.get(info.solver_kind, 0) + 1
+            try:
+                self._records(info)
+            except OSError as exc:
+                raise OutputFailure(f"cannot write output in {self.outdir} ({exc}); the last "
+                                    f"complete checkpoint is kept") from exc
+            C_run = m.F_eff / info.probe_vx if info.probe_vx > 0 else float("nan")
+            if m.nstep % r.log_every == 0:
+                log.info("step %d t=%.4f dt=%.4g Vx=%.6e C_D(inst)=%.5g solver=%s its=%d",
+                         m.nstep, m.t, h, info.probe_vx, C_run, info.solver_kind,
+                         info.solver_iters)
+            if self.progress is not None:
+                self.progress.update(m.nstep, m.t, h, info.probe_vx, C_run)
+            if self.dt_fixed is None:
+                loop["dt"] = h * r.dt_growth if h == dt else dt
+            if time.perf_counter() - self.last_checkpoint > every:
+                self.checkpoint()
+
+    def _log_header(self, resumed):
+        case, m, r = self.case, self.m, self.case.run
+        log.info("fpd_fv %s: method=%s scheme=%s L=%d N=%d phi=%.4f F=%g t_end=%g%s",
+                 __version__, case.method, case.scheme, case.system.L, len(self.radius),
+                 self.counts["phi"], case.drive.F, r.t_end, " (resumed)" if resumed else "")
+        log.info("shape factors of the probe: Omega=%.6f Omega'=%.6f  F_eff=%.6f",
+                 m.Omega0, m.Omega0p, m.F_eff)
+        if self.dt_fixed is not None:
+            log.info("time step: fixed dt=%g", self.dt_fixed)
+        else:
+            log.info("time step: adaptive, dt_init=%g dt_max=%g cfl=%g max_disp=%g growth=%g",
+                     r.dt_init, r.dt_max, r.cfl, r.max_disp, r.dt_growth)
+
+    # -- summary -----------------------------------------------------------------
+    def summary(self):
+        import xarray as xr
+
+        case, m, r, loop = self.case, self.m, self.case.run, self.loop
+        with xr.open_dataset(self.outdir / "probe.nc") as ds:
+            arr = {k: ds[k].values for k in ("dt", "x", "fluid_fx", "solid_fx")}
+            arr["t"] = ds["t"].values
+        drag = drag_coefficient(arr["t"], arr["x"], m.F_eff, transient=r.transient,
+                                a_probe=case.a_probe, stuck_travel=r.stuck_travel)
+        ok = drag.C_D is not None
+        summary = {
+            "method": case.method, "scheme": case.scheme, "version": __version__,
+            "L": case.system.L, "phi": self.counts["phi"], "phi_requested": case.system.phi,
+            "N": int(len(self.radius)), "N_A": self.counts["N_A"], "N_B": self.counts["N_B"],
+            "F": case.drive.F, "F_eff": m.F_eff, "a_probe": case.a_probe,
+            "Omega_probe": m.Omega0, "Omega2_probe": m.Omega0p,
+            "steps": m.nstep, "t_end": m.t, "dt_min": loop["dt_min"], "dt_max": loop["dt_max"],
+            "C_D": drag.C_D, "C_D_err": drag.C_D_err,
+            "C_D_hydro": case.drive.F / drag.V_mean if ok else None,
+            "C_D_hydro_err": drag.C_D_err * m.Omega0 / m.Omega0p if ok else None,
+            "V_mean": drag.V_mean, "V_err": drag.V_err, "t_average_start": drag.t_start,
+            "steady_drift": drag.drift, "probe_travel": drag.travel / case.system.L,
+            "stuck": drag.stuck,
+            "fluid_force_x_mean": _window_mean(arr, "fluid_fx", drag.t_start) / m.F_eff,
+            "solid_force_x_mean": _window_mean(arr, "solid_fx", drag.t_start) / m.F_eff,
+            "solver_steps": self.kinds, "wall_seconds": loop["wall"],
+        }
+        solver = getattr(m, "solver", None)
+        if solver is not None:
+            summary.update(amg_builds=solver.n_builds,
+                           solver_mean_iters=solver.total_iters / max(solver.n_solves, 1))
+            log.info("viscous solves: %d (%s), AMG builds: %d, mean CG iterations %.2f",
+                     solver.n_solves, self.kinds, solver.n_builds, summary["solver_mean_iters"])
+        from .calibration import reference_fields  # C_D1, C_D_ratio (and RD's zeta)
+
+        summary.update(reference_fields(case, m, drag.C_D))
+        log.info("C_D = %s +- %s over t in [%.1f, %.1f], drift %.2e, wall %.1f s",
+                 drag.C_D, drag.C_D_err, drag.t_start, drag.t_end, drag.drift, loop["wall"])
+        return summary
+
+
+def _next(scheduled, every, t):
+    """The next time on the schedule ``scheduled + k * every`` that lies beyond ``t``."""
+    k = math.floor((t - scheduled) / every) + 1
+    return scheduled + k * every
 
 
 def _window_mean(arr, key, t0):
     t, dt, y = arr["t"], arr["dt"], arr[key]
     w = np.where(t > t0, dt, 0.0)
     return float((w * y).sum() / w.sum()) if w.sum() > 0 else float("nan")
-
-
-def write_probe(path, arr, case, summary):
-    """Probe time series as a CF netCDF file (one record per step)."""
-    import json
-
-    import xarray as xr
-
-    lat = "lattice units"
-
-    def var(key, long_name, units="1"):
-        return (("t",), arr[key], {"long_name": long_name, "units": units,
-                                     "comment": f"in {lat}"})
-
-    ds = xr.Dataset(
-        {
-            "dt": var("dt", "time step that ended at t"),
-            "x": var("x", "probe x position (unwrapped)"),
-            "y": var("y", "probe y position (unwrapped)"),
-            "vx": var("vx", "probe x velocity"),
-            "vy": var("vy", "probe y velocity"),
-            "fluid_fx": var("fluid_fx", "fluid force on the probe, x"),
-            "fluid_fy": var("fluid_fy", "fluid force on the probe, y"),
-            "solid_fx": var("solid_fx", "solid (potential) force on the probe, x"),
-            "solid_fy": var("solid_fy", "solid (potential) force on the probe, y"),
-        },
-        coords={"t": ("t", arr["t"], {"long_name": "simulation time", "units": "1",
-                                      "comment": "in units of rho l^2 / eta_s",
-                                      "axis": "T"})},
-        attrs={
-            "Conventions": "CF-1.11",
-            "title": f"fpd_fv probe time series ({case.method}, L={case.system.L})",
-            "source": f"fpd_fv {__version__}",
-            "history": f"created by fpd_fv {__version__}",
-            "references": "Tanaka & Araki, Phys. Rev. Lett. 85, 1338 (2000)",
-            "case": json.dumps(case.to_dict()),
-            "F_eff": summary["F_eff"],
-        },
-    )
-    ds.to_netcdf(path, engine="netcdf4")

@@ -192,6 +192,17 @@ class RD:
             self._coef_dt = dt
         return self._coef
 
+    def state_dict(self):
+        """The dynamical state for checkpoints (forces are recomputed from positions)."""
+        return {"t": self.t, "nstep": self.nstep, "pos": self.pos, "vel": self.vel}
+
+    def load_state_dict(self, d):
+        self.t = float(d["t"])
+        self.nstep = int(d["nstep"])
+        self.pos[...] = d["pos"]
+        self.vel[...] = d["vel"]
+        self._forces(self._acc)
+
     def max_dt(self, cfl, max_disp):
         """Displacement bound max_disp / max|V_i| (``cfl`` has no meaning without a fluid)."""
         vmax = _max_speed(self.vel)
