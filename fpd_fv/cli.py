@@ -107,9 +107,14 @@ def run_command(argv: list[str]) -> int:
     if outdir.exists() and not outdir.is_dir():
         error(f"{outdir} exists and is not a directory; move it away")
         return EXIT_USAGE
+    extend = False
     if (outdir / SUMMARY_FILE).exists() and not args.overwrite:
-        error(f"{OUTPUT_DIR}/ already holds a finished run; use --overwrite to start over")
-        return EXIT_USAGE
+        # a finished run is extended (not clobbered) when t_end was raised
+        extend = _can_extend(outdir, case)
+        if not extend:
+            error(f"{OUTPUT_DIR}/ already holds a finished run; raise [run] t_end to extend "
+                  f"it or use --overwrite to start over")
+            return EXIT_USAGE
 
     try:  # before touching output/, so a broken install writes nothing
         from fpd_fv.simulation import run_case
@@ -131,6 +136,8 @@ def run_command(argv: list[str]) -> int:
     if args.overwrite and outdir.exists():
         shutil.rmtree(outdir)
     outdir.mkdir(exist_ok=True)
+    if extend:  # the checkpoint carries the run on; the old summary is no longer true
+        (outdir / SUMMARY_FILE).unlink()
 
     log, handlers = _setup_logging(outdir / LOG_FILE)
     progress = Progress(case.run.t_end, every=case.run.progress_every)
@@ -218,6 +225,19 @@ def _jsonable(obj: Any) -> Any:
     if hasattr(obj, "tolist"):  # numpy scalar or array
         return _jsonable(obj.tolist())
     raise TypeError(f"summary value of type {type(obj).__name__} is not JSON: {obj!r}")
+
+
+def _can_extend(outdir: Path, case) -> bool:
+    """True when a finished run in ``outdir`` can be extended to the case's t_end."""
+    try:
+        summary = json.loads((outdir / SUMMARY_FILE).read_text())
+        from fpd_fv import checkpoint
+
+        meta, _ = checkpoint.load(outdir, case)
+    except Exception:  # noqa: BLE001 - anything unusable means: not extendable
+        return False
+    return case.run.t_end > float(summary.get("t_end", math.inf)) * (1 + 1e-12) \
+        and abs(meta["t"] - float(summary["t_end"])) <= 1e-9 * max(1.0, meta["t"])
 
 
 def write_json_atomic(path: Path, data: Any) -> Path:
