@@ -1,0 +1,44 @@
+"""FPD with host particles: momentum, force balance, and smoke runs through the CLI."""
+import json
+
+import numpy as np
+import pytest
+
+from fpd_fv.cli import main
+from fpd_fv.config import Case
+from fpd_fv.methods.fpd import FPD
+from fpd_fv.simulation import initial_state, interactions_for
+
+
+@pytest.mark.parametrize("phi", [0.3, 0.65])
+def test_dense_fpd_keeps_total_momentum_zero(phi):
+    c = Case.from_dict({"method": "fpd", "system": {"L": 64, "phi": phi, "seed": 2},
+                        "drive": {"F": 0.5}})
+    pos, radius, counts = initial_state(c)
+    assert abs(counts["phi"] - phi) < 0.03
+    m = FPD(c, pos, radius, interactions_for(c, radius))
+    for _ in range(30):
+        m.step(1.0)
+    px, py = m.momentum()
+    # overlapping starts push hard: pair forces are O(1) per contact, yet they cancel
+    assert np.abs(m._fpart).max() > 0.1
+    assert abs(m._fpart.sum(axis=0)).max() < 1e-12 * np.abs(m._fpart).max() * len(radius)
+    scale = (m.F + np.abs(m._fpart).sum()) * m.t * 64 ** 2
+    assert abs(px) < 1e-13 * scale and abs(py) < 1e-13 * scale
+
+
+@pytest.mark.parametrize("method", ["fpd"])  # RD: tests/test_rd.py
+@pytest.mark.parametrize("phi", [0.3, 0.65])
+def test_smoke_dense_run_moves_probe_and_writes_summary(tmp_path, method, phi):
+    d = tmp_path / f"{method}{phi}"
+    d.mkdir()
+    (d / "case.toml").write_text(
+        f'method = "{method}"\n[system]\nL = 64\nphi = {phi}\n[run]\nt_end = 60.0\n')
+    assert main([str(d)]) == 0
+    s = json.loads((d / "output" / "summary.json").read_text())
+    assert s["N"] > 5 and s["N_A"] + s["N_B"] == s["N"]
+    import xarray as xr
+
+    with xr.open_dataset(d / "output" / "probe.nc") as p:
+        moved = np.hypot(p.x[-1] - p.x[0], p.y[-1] - p.y[0])
+    assert float(moved) > 0.01
