@@ -73,6 +73,40 @@ def bench(N, dt, seconds, min_steps=5):
             "force_share": forces.seconds / wall, "start_s": t_start}
 
 
+def bench_fpd_share(L=128, phi=0.65, steps=30, dt=1.0):
+    """Share of an FPD step spent in the particle kernel (pair forces) and in the
+    particle-fluid coupling (profiles, spreading, averaging), L = 128, phi = 0.65."""
+    from fpd_fv.methods.fpd import FPD
+
+    c = Case.from_dict({"method": "fpd", "system": {"L": L, "phi": phi},
+                        "drive": {"F": 0.5}})
+    pos, radius, _ = initial_state(c)
+    m = FPD(c, pos, radius, interactions_for(c, radius))
+    for _ in range(3):
+        m.step(dt)  # compile, settle
+    acc = {"pair forces": 0.0, "profiles": 0.0, "spread/average": 0.0}
+
+    def timed(key, fn):
+        def w(*a, **k):
+            t = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                acc[key] += time.perf_counter() - t
+        return w
+
+    m.interactions.compute = timed("pair forces", m.interactions.compute)
+    m.prof.update = timed("profiles", m.prof.update)
+    m.prof.spread = timed("spread/average", m.prof.spread)
+    m.prof.average = timed("spread/average", m.prof.average)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        m.step(dt)
+    total = time.perf_counter() - t0
+    return {"L": L, "phi": phi, "N": len(radius), "step_ms": 1e3 * total / steps,
+            **{k: v / total for k, v in acc.items()}}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="N <= 10^4 only")
@@ -99,10 +133,15 @@ def main(argv=None):
     b_all = np.polyfit(np.log(N), np.log(T), 1)[0]
     b_big = np.polyfit(np.log(N[big]), np.log(T[big]), 1)[0] if big.sum() >= 2 else math.nan
     print(f"time per step ~ N^b: b = {b_all:.3f} over all N, b = {b_big:.3f} for N >= 1000")
+    with single_threaded_blas():
+        fs = bench_fpd_share()
+    print(f"FPD step at L = {fs['L']}, phi = {fs['phi']} (N = {fs['N']}): {fs['step_ms']:.2f} ms; "
+          f"pair forces {100 * fs['pair forces']:.2f}%, profiles {100 * fs['profiles']:.1f}%, "
+          f"spread/average {100 * fs['spread/average']:.1f}%")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
-            json.dump({"rows": rows, "exponent_all": b_all, "exponent_N_ge_1000": b_big},
-                      f, indent=2)
+            json.dump({"rows": rows, "exponent_all": b_all, "exponent_N_ge_1000": b_big,
+                       "fpd_share": fs}, f, indent=2)
 
 
 if __name__ == "__main__":
