@@ -232,7 +232,7 @@ class ViscousSolver:
 
     def __init__(self, L, kind="auto", rtol=1e-4, maxiter=500, rebuild_eta_change=0.3,
                  rebuild_iter_factor=2.0, jacobi_kappa=5e4):
-        self.op = ViscousOperator(L)
+        self._op = None  # the CSR matrix, built on first use (AMG only)
         self.kind = kind
         self.rtol = rtol
         self.maxiter = maxiter
@@ -254,6 +254,13 @@ class ViscousSolver:
         self._x_prev = None
         self._dt_prev = None
         self._work = None
+
+    @property
+    def op(self):
+        """The assembled operator (18 L^2 stored entries), only needed by AMG-CG."""
+        if self._op is None:
+            self._op = ViscousOperator(self.L)
+        return self._op
 
     # -- policy ---------------------------------------------------------------
     def condition_estimate(self, dt, rho, eta_max, eta_min):
