@@ -37,7 +37,7 @@ particles_every = 50.0
 """
 
 
-def run_point(workdir, method, phi, L, F, seed, travel, t0, max_factor=20.0):
+def run_point(workdir, method, phi, L, F, seed, travel, t0, max_factor=20.0, t_max=3e5):
     d = Path(workdir) / f"{method}_phi{phi:g}_L{L}_F{F:g}_s{seed}"
     d.mkdir(parents=True, exist_ok=True)
     toml = d / "case.toml"
@@ -49,10 +49,13 @@ def run_point(workdir, method, phi, L, F, seed, travel, t0, max_factor=20.0):
         if rc != 0 and not summary_path.exists():
             return {"method": method, "phi": phi, "error": f"exit {rc}"}
         s = json.loads(summary_path.read_text())
-        if s["stuck"] or s["probe_travel"] >= travel:
-            return s
         t_end = float(re.search(r"t_end = ([0-9.e+]+)", toml.read_text()).group(1))
-        grow = min(max_factor, 1.15 * travel / max(s["probe_travel"], 1e-9))
+        # a probe that looks stuck early may still be caught in the start transient:
+        # it is reported stuck only when it still is at t_max
+        if s["probe_travel"] >= travel and not s["stuck"] or t_end >= t_max:
+            return s
+        grow = 4.0 if s["stuck"] else min(max_factor, 1.15 * travel / max(s["probe_travel"], 1e-9))
+        grow = min(grow, t_max / t_end)
         toml.write_text(re.sub(r"t_end = [0-9.e+]+", f"t_end = {t_end * grow:.1f}",
                                toml.read_text()))
     return s
@@ -67,12 +70,14 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--travel", type=float, default=2.0, help="box lengths in the window")
     ap.add_argument("--t0", type=float, default=3000.0, help="first t_end of each point")
+    ap.add_argument("--t-max", type=float, default=3e5, help="longest t_end of a point")
     ap.add_argument("--workdir", default="physics_check")
     a = ap.parse_args(argv)
     rows = []
     for method in a.methods:
         for phi in a.phi:
-            s = run_point(a.workdir, method, phi, a.L, a.F, a.seed, a.travel, a.t0)
+            s = run_point(a.workdir, method, phi, a.L, a.F, a.seed, a.travel, a.t0,
+                          t_max=a.t_max)
             rows.append(s)
             print(json.dumps({k: s.get(k) for k in ("method", "phi", "phi_requested", "N",
                                                     "C_D", "C_D_err", "C_D1", "C_D_ratio",
