@@ -301,5 +301,29 @@ def analyze_command(argv: list[str]) -> int:
     return analyze_main(argv)
 
 
+@subcommand("sweep")
+def sweep_command(argv: list[str]) -> int:
+    """``fpd_fv sweep SWEEP_DIR ...``: see :mod:`fpd_fv.sweep`."""
+    from fpd_fv.sweep import sweep_main
+
+    return sweep_main(argv)
+
+
+@subcommand("collect")
+def collect_command(argv: list[str]) -> int:
+    """``fpd_fv collect SWEEP_DIR``: see :mod:`fpd_fv.sweep`."""
+    from fpd_fv.sweep import collect_main
+
+    return collect_main(argv)
+
+
+@subcommand("fit")
+def fit_command(argv: list[str]) -> int:
+    """``fpd_fv fit SWEEP_DIR ...``: see :mod:`fpd_fv.fit`."""
+    from fpd_fv.fit import fit_main
+
+    return fit_main(argv)
+
+
 if __name__ == "__main__":
     sys.exit(main())

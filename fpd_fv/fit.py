@@ -1,0 +1,328 @@
+"""The study's divergence law of the drag, fitted per method: ``fpd_fv fit SWEEP_DIR``.
+
+Model (SPEC section 6, "roughly as a power law")::
+
+    C_D / C_D^(1) = [(Phi_J - Phi) / Phi_J]^(-alpha),   0 <= Phi < Phi_J,
+
+with Phi the realised area fraction of a point.  The fit is weighted least squares on
+y = ln(C_D/C_D^(1)) = -alpha ln(1 - Phi/Phi_J), with sigma_y = sigma_r / r the
+propagated statistical error of the ratio r (``C_D_ratio_err``), so a point weighs
+by its relative error and the steep end does not swamp the rest.  Two variants:
+
+- ``free``: (Phi_J, alpha) per method (per group);
+- ``shared``: one Phi_J for all groups, one alpha per group.
+
+Uncertainties: the square roots of the diagonal of (J^T J)^-1 of the weighted
+residuals (``*_err``, the statistical errors taken at face value), and the same
+scaled by sqrt(chi^2/dof) when that exceeds one (``*_err_scaled``, the Birge ratio:
+honest when the model or the errors are off).  Stuck points (no C_D) and points
+without a ratio are left out; ``--phi-min`` leaves out the dilute end (SPEC: RD
+below Phi ~ 0.5 is unphysical).
+
+``fpd_fv fit SWEEP_DIR`` reads the points from the sweep (as ``fpd_fv collect``),
+prints the table and writes ``SWEEP_DIR/fit.json`` and ``SWEEP_DIR/fit.md``.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+__all__ = ["divergence_law", "GroupFit", "SharedFit", "fit_free", "fit_shared",
+           "points_from_rows", "fit_rows", "fit_main", "MODEL"]
+
+MODEL = "C_D/C_D1 = ((phi_J - phi)/phi_J)^(-alpha)"
+
+
+def divergence_law(phi, phi_J, alpha):
+    """[(phi_J - phi)/phi_J]^(-alpha) for phi < phi_J (scalars or arrays)."""
+    phi = np.asarray(phi, dtype=float)
+    return (1.0 - phi / phi_J) ** (-alpha)
+
+
+@dataclass
+class GroupFit:
+    """Free fit of one group: Phi_J, alpha, their errors, chi^2, dof, n, Phi range."""
+
+    group: str
+    phi_J: float
+    phi_J_err: float
+    alpha: float
+    alpha_err: float
+    chi2: float
+    dof: int
+    n: int
+    phi_min: float
+    phi_max: float
+    correlation: float
+    phi_J_err_scaled: float = math.nan
+    alpha_err_scaled: float = math.nan
+
+    def as_dict(self):
+        return asdict(self)
+
+
+@dataclass
+class SharedFit:
+    """Joint fit: one Phi_J, alpha per group."""
+
+    phi_J: float
+    phi_J_err: float
+    alpha: dict[str, float]
+    alpha_err: dict[str, float]
+    chi2: float
+    dof: int
+    n: dict[str, int]
+    phi_J_err_scaled: float = math.nan
+    alpha_err_scaled: dict[str, float] = field(default_factory=dict)
+
+    def as_dict(self):
+        return asdict(self)
+
+
+def _prep(phi, r, r_err):
+    phi, r, r_err = (np.asarray(a, dtype=float) for a in (phi, r, r_err))
+    ok = np.isfinite(phi) & np.isfinite(r) & (r > 0) & np.isfinite(r_err) & (r_err > 0)
+    return phi[ok], np.log(r[ok]), r_err[ok] / r[ok]
+
+
+def _solve(resid, x0, lower, upper):
+    from scipy.optimize import least_squares
+
+    sol = least_squares(resid, x0, bounds=(lower, upper), method="trf", x_scale="jac",
+                        xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=20000)
+    J = sol.jac
+    try:
+        cov = np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        cov = np.full((len(x0), len(x0)), np.nan)
+    chi2 = float(np.sum(sol.fun ** 2))
+    return sol.x, cov, chi2
+
+
+def _phi_J_bounds(phi_max):
+    # phi_J must exceed every fitted phi; an area fraction stays below 1
+    return phi_max * (1 + 1e-9) + 1e-9, 1.0
+
+
+def fit_free(phi, r, r_err, group="") -> GroupFit:
+    """Weighted fit of (Phi_J, alpha) to ratios ``r`` +- ``r_err`` at ``phi``."""
+    p, y, s = _prep(phi, r, r_err)
+    if len(p) < 3:
+        raise ValueError(f"{group or 'group'}: {len(p)} usable points; a free fit needs 3")
+    lo, hi = _phi_J_bounds(p.max())
+
+    def resid(x):
+        return (-x[1] * np.log1p(-p / x[0]) - y) / s
+
+    best = None
+    for j0 in np.linspace(lo + 0.02 * (hi - lo), lo + 0.6 * (hi - lo), 6):
+        x, cov, chi2 = _solve(resid, [j0, 2.0], [lo, 0.0], [hi, 50.0])
+        if best is None or chi2 < best[2]:
+            best = (x, cov, chi2)
+    x, cov, chi2 = best
+    err = np.sqrt(np.diag(cov))
+    dof = len(p) - 2
+    scale = math.sqrt(max(1.0, chi2 / dof)) if dof > 0 else math.nan
+    corr = float(cov[0, 1] / (err[0] * err[1])) if np.all(err > 0) else math.nan
+    return GroupFit(group, float(x[0]), float(err[0]), float(x[1]), float(err[1]), chi2,
+                    dof, len(p), float(p.min()), float(p.max()), corr,
+                    float(err[0] * scale), float(err[1] * scale))
+
+
+def fit_shared(groups: Mapping[str, tuple]) -> SharedFit:
+    """One Phi_J for all groups: ``groups`` maps name -> (phi, r, r_err)."""
+    data = {g: _prep(*v) for g, v in groups.items()}
+    data = {g: v for g, v in data.items() if len(v[0]) >= 1}
+    names = list(data)
+    n = sum(len(v[0]) for v in data.values())
+    if n < len(names) + 2:
+        raise ValueError(f"{n} usable points for {len(names) + 1} parameters")
+    lo, hi = _phi_J_bounds(max(v[0].max() for v in data.values()))
+
+    def resid(x):
+        return np.concatenate([(-x[1 + i] * np.log1p(-data[g][0] / x[0]) - data[g][1])
+                               / data[g][2] for i, g in enumerate(names)])
+
+    best = None
+    for j0 in np.linspace(lo + 0.02 * (hi - lo), lo + 0.6 * (hi - lo), 6):
+        x0 = [j0] + [2.0] * len(names)
+        x, cov, chi2 = _solve(resid, x0, [lo] + [0.0] * len(names),
+                              [hi] + [50.0] * len(names))
+        if best is None or chi2 < best[2]:
+            best = (x, cov, chi2)
+    x, cov, chi2 = best
+    err = np.sqrt(np.diag(cov))
+    dof = n - len(x)
+    scale = math.sqrt(max(1.0, chi2 / dof)) if dof > 0 else math.nan
+    return SharedFit(float(x[0]), float(err[0]),
+                     {g: float(x[1 + i]) for i, g in enumerate(names)},
+                     {g: float(err[1 + i]) for i, g in enumerate(names)},
+                     chi2, dof, {g: len(data[g][0]) for g in names},
+                     float(err[0] * scale),
+                     {g: float(err[1 + i] * scale) for i, g in enumerate(names)})
+
+
+# ----------------------------------------------------------------------------- tables
+
+
+def _num(v):
+    if v is None or v == "":
+        return math.nan
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def points_from_rows(rows: Iterable[Mapping], by: Sequence[str] = ("method",),
+                     where: Mapping[str, str] | None = None,
+                     phi_min: Mapping[str, float] | float = 0.0):
+    """Group collect rows (sweep.csv rows or :func:`fpd_fv.sweep.collect_rows`) into
+    name -> (phi, ratio, ratio_err) arrays.  ``by``: the keys naming a group
+    ("method", or "method", "L"); ``where``: key -> value filters (compared as
+    text); ``phi_min``: a bound, or method -> bound ("*" for the rest).  Phi is the
+    realised area fraction (the requested one where absent)."""
+    where = dict(where or {})
+    groups: dict[str, list] = {}
+    for r in rows:
+        if str(r.get("status", "finished")) != "finished":
+            continue
+        if any(_same_text(r.get(k), v) is False for k, v in where.items()):
+            continue
+        if str(r.get("stuck", "0")) in ("1", "True", "true"):
+            continue
+        phi = _num(r.get("phi_realised"))
+        if not math.isfinite(phi):
+            phi = _num(r.get("phi"))
+        method = str(r.get("method", ""))
+        lo = (phi_min if isinstance(phi_min, (int, float))
+              else phi_min.get(method, phi_min.get("*", 0.0)))
+        if not math.isfinite(phi) or phi < lo:
+            continue
+        name = "/".join(str(r.get(k)) if k == "method" else f"{k}={r.get(k)}" for k in by)
+        groups.setdefault(name, []).append((phi, _num(r.get("C_D_ratio")),
+                                            _num(r.get("C_D_ratio_err"))))
+    return {g: tuple(np.array(c) for c in zip(*v)) for g, v in sorted(groups.items())}
+
+
+def _same_text(a, b):
+    if a is None:
+        return False
+    try:
+        return math.isclose(float(a), float(b), rel_tol=1e-12)
+    except (TypeError, ValueError):
+        return str(a) == str(b)
+
+
+def fit_rows(rows, by=("method",), where=None, phi_min=0.0, mode="both") -> dict:
+    """Both fits (``mode`` "free", "shared" or "both") of the grouped rows; returns a
+    JSON-ready dict with the model, the selection, the free fits per group and the
+    shared fit, and a "skipped" note for each group that could not be fitted."""
+    groups = points_from_rows(rows, by, where, phi_min)
+    out = {"model": MODEL, "fit_of": "ln(C_D/C_D1), weights 1/(C_D_ratio_err/C_D_ratio)^2",
+           "groups": {g: {"phi": v[0].tolist(), "ratio": v[1].tolist(),
+                          "ratio_err": v[2].tolist()} for g, v in groups.items()},
+           "selection": {"by": list(by), "where": dict(where or {}),
+                         "phi_min": phi_min}, "free": {}, "skipped": {}}
+    if mode in ("free", "both"):
+        for g, v in groups.items():
+            try:
+                out["free"][g] = fit_free(*v, group=g).as_dict()
+            except ValueError as exc:
+                out["skipped"][g] = str(exc)
+    if mode in ("shared", "both") and len(groups) >= 1:
+        try:
+            out["shared"] = fit_shared(groups).as_dict()
+        except ValueError as exc:
+            out["skipped"]["shared"] = str(exc)
+    return out
+
+
+def format_fit(res: dict) -> str:
+    """A markdown table of :func:`fit_rows`' result."""
+    lines = [f"Model: {res['model']} (weighted fit of {res['fit_of']}).", "",
+             "| group | fit | Φ_J | α | χ²/dof | points | Φ range |",
+             "|---|---|---|---|---|---|---|"]
+    for g, f in res.get("free", {}).items():
+        lines.append(f"| {g} | free | {f['phi_J']:.4f} ± {f['phi_J_err_scaled']:.2g} | "
+                     f"{f['alpha']:.3f} ± {f['alpha_err_scaled']:.2g} | "
+                     f"{f['chi2']:.3g}/{f['dof']} | {f['n']} | "
+                     f"{f['phi_min']:.3f}–{f['phi_max']:.3f} |")
+    sh = res.get("shared")
+    if sh:
+        for g in sh["alpha"]:
+            lines.append(f"| {g} | shared Φ_J | {sh['phi_J']:.4f} ± "
+                         f"{sh['phi_J_err_scaled']:.2g} | {sh['alpha'][g]:.3f} ± "
+                         f"{sh['alpha_err_scaled'][g]:.2g} | {sh['chi2']:.3g}/{sh['dof']} "
+                         f"| {sh['n'][g]} | |")
+    for g, why in res.get("skipped", {}).items():
+        lines.append(f"| {g} | not fitted: {why} | | | | | |")
+    lines += ["", "Errors: statistical, scaled by sqrt(χ²/dof) where that exceeds 1."]
+    return "\n".join(lines) + "\n"
+
+
+def _read_rows(path: Path) -> list[dict]:
+    if path.is_dir():
+        from .sweep import collect_rows, load_sweep
+
+        return collect_rows(load_sweep(path))
+    with open(path, newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def fit_main(argv: list[str]) -> int:
+    """``fpd_fv fit SWEEP_DIR|sweep.csv [--by KEY ...] [--where KEY=VALUE ...]
+    [--phi-min [METHOD=]PHI ...] [--mode free|shared|both] [--out PATH]``."""
+    from .cli import write_json_atomic
+
+    ap = argparse.ArgumentParser(
+        prog="fpd_fv fit",
+        description=f"Fit {MODEL} per method (Phi_J free per method, and shared), "
+                    "weighted by the statistical errors; writes fit.json and fit.md.")
+    ap.add_argument("source", metavar="SWEEP_DIR", help="a sweep directory or a sweep.csv")
+    ap.add_argument("--by", nargs="+", default=["method"],
+                    help="keys that name a group (default: method)")
+    ap.add_argument("--where", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="use only the points with these values (e.g. F=0.5 L=64)")
+    ap.add_argument("--phi-min", nargs="+", default=[], metavar="[METHOD=]PHI",
+                    help="leave out points below PHI (for METHOD only, e.g. rd=0.5)")
+    ap.add_argument("--mode", choices=("free", "shared", "both"), default="both")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="result file (default SWEEP_DIR/fit.json)")
+    args = ap.parse_args(argv)
+    src = Path(args.source)
+    try:
+        where = dict(w.split("=", 1) for w in args.where)
+        pm: dict[str, float] = {}
+        for s in args.phi_min:
+            m, _, v = s.rpartition("=")
+            pm[m or "*"] = float(v)
+    except ValueError:
+        print("fpd_fv: error: --where takes KEY=VALUE, --phi-min [METHOD=]PHI",
+              file=sys.stderr)
+        return 2
+    if not src.exists():
+        print(f"fpd_fv: error: {src}: no such sweep directory or file", file=sys.stderr)
+        return 2
+    try:
+        rows = _read_rows(src)
+    except Exception as exc:  # noqa: BLE001 - SweepError, a bad CSV
+        print(f"fpd_fv: error: {exc}", file=sys.stderr)
+        return 2
+    res = fit_rows(rows, args.by, where, pm or 0.0, args.mode)
+    base = src if src.is_dir() else src.parent
+    out = args.out or base / "fit.json"
+    write_json_atomic(out, res)
+    text = format_fit(res)
+    (out.with_suffix(".md")).write_text(text, encoding="utf-8")
+    print(text, end="")
+    print(f"fit -> {out}")
+    return 0 if res["free"] or res.get("shared") else 1

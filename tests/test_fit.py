@@ -1,0 +1,116 @@
+"""The divergence-law fit (fpd_fv.fit): recovery of known (Phi_J, alpha) from noisy
+synthetic ratios within the quoted errors, the shared-Phi_J fit, the error scaling,
+the selection of points, and ``fpd_fv fit`` on a sweep table."""
+import csv
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from fpd_fv.fit import (divergence_law, fit_free, fit_rows, fit_shared, format_fit,
+                        points_from_rows)
+
+PHI = np.array([0.3, 0.4, 0.5, 0.55, 0.6, 0.63, 0.65, 0.67])
+
+
+def synthetic(phi_J, alpha, rel_err, seed):
+    rng = np.random.default_rng(seed)
+    r = divergence_law(PHI, phi_J, alpha)
+    return PHI, r * np.exp(rel_err * rng.standard_normal(len(PHI))), r * rel_err
+
+
+def test_law():
+    assert divergence_law(0.0, 0.8, 2.0) == 1.0
+    assert divergence_law(0.4, 0.8, 2.0) == pytest.approx(4.0)
+
+
+def test_exact_data_is_recovered_exactly():
+    phi, r, e = synthetic(0.72, 2.5, 0.0, 0)
+    f = fit_free(phi, r, 0.02 * r)
+    assert f.phi_J == pytest.approx(0.72, rel=1e-8)
+    assert f.alpha == pytest.approx(2.5, rel=1e-7)
+    assert f.chi2 < 1e-12 and f.dof == len(PHI) - 2
+
+
+def test_errors_cover_the_truth_over_seeds():
+    # the quoted 1-sigma errors are right: the pull (fit - truth)/err scatters with
+    # unit width over independent noisy data sets
+    pulls = []
+    for seed in range(40):
+        f = fit_free(*synthetic(0.72, 2.5, 0.03, seed))
+        pulls.append(((f.phi_J - 0.72) / f.phi_J_err, (f.alpha - 2.5) / f.alpha_err))
+        assert f.phi_J > PHI.max()
+    pulls = np.array(pulls)
+    assert np.all(np.abs(pulls.mean(axis=0)) < 0.6)
+    assert np.all((0.6 < pulls.std(axis=0)) & (pulls.std(axis=0) < 1.5))
+
+
+def test_scaled_errors_grow_with_underestimated_errors():
+    phi, r, e = synthetic(0.72, 2.5, 0.05, 3)
+    f = fit_free(phi, r, e / 5)  # errors quoted 5x too small: chi2/dof ~ 25
+    assert f.chi2 / f.dof > 5
+    assert f.alpha_err_scaled == pytest.approx(f.alpha_err * math.sqrt(f.chi2 / f.dof))
+
+
+def test_shared_phi_J():
+    a = synthetic(0.75, 3.0, 0.01, 1)
+    b = synthetic(0.75, 1.2, 0.01, 2)
+    sh = fit_shared({"fpd": a, "rd": b})
+    assert sh.phi_J == pytest.approx(0.75, abs=4 * sh.phi_J_err)
+    assert sh.alpha["fpd"] == pytest.approx(3.0, abs=4 * sh.alpha_err["fpd"])
+    assert sh.alpha["rd"] == pytest.approx(1.2, abs=4 * sh.alpha_err["rd"])
+    assert sh.dof == 2 * len(PHI) - 3
+    # a shared fit is at least as constrained on phi_J as either free fit
+    assert sh.phi_J_err <= fit_free(*a).phi_J_err * 1.0001
+
+
+def rows_for(method, phi, r, e, **extra):
+    return [{"method": method, "status": "finished", "phi": p, "phi_realised": p,
+             "C_D_ratio": x, "C_D_ratio_err": y, "stuck": 0, **extra}
+            for p, x, y in zip(phi, r, e)]
+
+
+def test_selection_of_points():
+    rows = rows_for("fpd", *synthetic(0.72, 2.5, 0.01, 0), L=64)
+    rows += rows_for("rd", *synthetic(0.72, 1.0, 0.01, 1), L=64)
+    rows += [{"method": "rd", "status": "finished", "phi": 0.7, "stuck": 1,
+              "C_D_ratio": None, "C_D_ratio_err": None, "L": 64},
+             {"method": "rd", "status": "partial", "phi": 0.69, "L": 64}]
+    g = points_from_rows(rows, phi_min={"rd": 0.5})
+    assert sorted(g) == ["fpd", "rd"]
+    assert len(g["fpd"][0]) == len(PHI) and g["rd"][0].min() >= 0.5
+    g = points_from_rows(rows, by=("method", "L"), where={"L": "64"})
+    assert sorted(g) == ["fpd/L=64", "rd/L=64"]
+    assert points_from_rows(rows, where={"L": "128"}) == {}
+
+
+def test_fit_rows_and_table():
+    rows = rows_for("fpd", *synthetic(0.72, 2.5, 0.01, 0))
+    rows += rows_for("rd", *synthetic(0.72, 1.0, 0.01, 1))[:2]  # too few for a free fit
+    res = fit_rows(rows)
+    assert "fpd" in res["free"] and "rd" in res["skipped"]
+    assert res["shared"]["n"] == {"fpd": len(PHI), "rd": 2}
+    text = format_fit(res)
+    assert "| fpd | free |" in text and "| rd | shared Φ_J |" in text
+    json.dumps(res, allow_nan=False)
+
+
+def test_fit_command_on_a_csv(tmp_path):
+    rows = rows_for("fpd", *synthetic(0.72, 2.5, 0.01, 0))
+    rows += rows_for("rd", *synthetic(0.70, 1.0, 0.01, 1))
+    path = tmp_path / "sweep.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    out = subprocess.run([sys.executable, "-m", "fpd_fv", "fit", str(path), "--mode",
+                          "free"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    res = json.loads((tmp_path / "fit.json").read_text())
+    assert res["free"]["fpd"]["phi_J"] == pytest.approx(0.72, abs=0.01)
+    assert res["free"]["rd"]["alpha"] == pytest.approx(1.0, abs=0.1)
+    assert (tmp_path / "fit.md").read_text().startswith("Model:")
+    assert "| fpd | free |" in out.stdout

@@ -1,0 +1,335 @@
+"""Parameter sweeps (fpd_fv.sweep): sweep.toml parsing and point names, case.toml
+round trip, a four-point sweep on a two-worker LocalCluster that completes, a rerun
+that skips every point, a sweep interrupted mid-way (SIGINT) and restarted, a worker
+killed mid-point, a failing point that does not stop the others, collect's dataset."""
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from fpd_fv.config import Case
+from fpd_fv.sweep import (SweepError, case_toml, collect, collect_rows, load_sweep,
+                          parse_sweep, point_status, prepare, run_sweep)
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+pytest.importorskip("distributed")
+
+# four lone-probe FPD points of ~2-3 s each (fixed dt: a known step count), with a
+# checkpoint every 0.3 wall seconds so an interruption always leaves one mid-run
+SWEEP = """
+[base]
+method = "fpd"
+[base.system]
+L = 32
+[base.run]
+t_end = 600.0
+dt = 0.5
+[base.output]
+checkpoint_every = 0.3
+particles_every = 0.0
+
+[grid]
+F = [0.2, 0.4]
+probe = ["A", "B"]
+"""
+NAMES = sorted(f"F={F}__probe={p}" for F in ("0.2", "0.4") for p in "AB")
+
+
+def make_sweep(root: Path, text: str = SWEEP) -> Path:
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "sweep.toml").write_text(text)
+    return root
+
+
+def summaries(root: Path) -> dict:
+    return {d.name: json.loads((d / "output" / "summary.json").read_text())
+            for d in sorted(root.iterdir()) if (d / "output" / "summary.json").exists()}
+
+
+def sweep_cli(root: Path, *args, **kw):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.Popen([sys.executable, "-m", "fpd_fv", "sweep", str(root),
+                             "--workers", "2", "--status-every", "1", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=env, start_new_session=True, **kw)
+
+
+# --------------------------------------------------------------------------- parsing
+
+
+def test_grid_times_points_names_and_dims(tmp_path):
+    sw = parse_sweep(tomllib.loads("""
+        [base]
+        method = "fpd"
+        [base.run]
+        t_end = 100.0
+        [grid]
+        phi = [0.3, 0.5]
+        [[points]]
+        method = "fpd"
+        L = 64
+        [[points]]
+        method = "rd"
+        L = 128
+        run.t_end = 200
+    """), tmp_path)
+    assert sw.dims == ["method", "L", "phi"]
+    assert sw.varying == ["method", "L", "phi", "t_end"]
+    assert [p.name for p in sw.points] == [
+        "method=fpd__L=64__phi=0.3", "method=fpd__L=64__phi=0.5",
+        "method=rd__L=128__phi=0.3", "method=rd__L=128__phi=0.5"]
+    p = sw.points[3]
+    assert p.case.method == "rd" and p.case.system.L == 128 and p.case.system.phi == 0.5
+    assert p.case.run.t_end == 200.0 and p.extra == {"t_end": 200.0}
+    assert sw.points[0].case.run.t_end == 100.0
+
+
+def test_explicit_dims_and_full_key_spelling(tmp_path):
+    sw = parse_sweep(tomllib.loads("""
+        [sweep]
+        dims = ["system.seed"]
+        [[points]]
+        seed = 1
+        "drive.F" = 0.1
+        [[points]]
+        seed = 2
+        drive = {F = 0.2}
+    """), tmp_path)
+    assert sw.dims == ["seed"] and sw.varying == ["seed", "F"]
+    assert [p.name for p in sw.points] == ["seed=1", "seed=2"]
+    assert [p.case.drive.F for p in sw.points] == [0.1, 0.2]
+
+
+@pytest.mark.parametrize("text,match", [
+    ("[grid]\nphy = [0.1]", "unknown case key 'phy'; did you mean 'phi'"),
+    ("[grid]\nphi = 0.3", "must be a non-empty list"),
+    ("[grid]\nphi = [0.3, 0.95]", r"point \(phi=0.95\): \[system\] phi = 0.95"),
+    ("[grids]\nphi = [0.3]", r"unknown table \[grids\]"),
+    ("[sweep]\ndims = ['F']\n[grid]\nF = [1.0]\nseed = [1, 2]", "same dims"),
+    ("[base.system]\nL = 3", r"\[base\]: \[system\] L = 3"),
+])
+def test_bad_sweep_is_one_line(tmp_path, text, match):
+    with pytest.raises(SweepError, match=match) as exc:
+        parse_sweep(tomllib.loads(text), tmp_path)
+    assert "\n" not in str(exc.value)
+
+
+def test_case_toml_round_trips(tmp_path):
+    d = {"method": {"name": "rd", "scheme": "implicit"}, "system": {"L": 64, "phi": 0.5},
+         "drive": {"F": 1e-05}, "run": {"t_end": 100.0, "dt": None, "log_every": 7},
+         "rd": {"zeta_A": None, "zeta_B": 3.0}}
+    text = case_toml(d, "a header")
+    assert text.startswith("# a header\n")
+    assert Case.from_dict(tomllib.loads(text)) == Case.from_dict(d)
+    full = Case.from_dict(d).to_dict()
+    assert Case.from_dict(tomllib.loads(case_toml(full))) == Case.from_dict(d)
+
+
+def test_prepare_keeps_points_and_refuses_a_changed_one(tmp_path):
+    root = make_sweep(tmp_path / "s", "[grid]\nF = [0.1, 0.2]\n[base.system]\nL = 32\n")
+    st = prepare(load_sweep(root))
+    assert st == {"F=0.1": "new", "F=0.2": "new"}
+    before = (root / "F=0.1" / "case.toml").read_bytes()
+    assert prepare(load_sweep(root)) == st
+    assert (root / "F=0.1" / "case.toml").read_bytes() == before
+    (root / "sweep.toml").write_text("[grid]\nF = [0.1, 0.2]\n[base.system]\nL = 48\n")
+    st = prepare(load_sweep(root))
+    assert st["F=0.1"].startswith("conflict: F=0.1/case.toml differs from sweep.toml")
+
+
+# --------------------------------------------------------------------------- running
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The four-point sweep run once, uninterrupted, on a two-worker LocalCluster."""
+    root = make_sweep(tmp_path_factory.mktemp("ref") / "sweep")
+    t0 = time.perf_counter()
+    res = run_sweep(root, n_workers=2, stream=None)
+    return root, res, time.perf_counter() - t0
+
+
+def test_sweep_completes_on_two_workers(reference):
+    root, res, wall = reference
+    assert res.ok and res.count("done") == 4
+    s = summaries(root)
+    assert sorted(s) == NAMES
+    for name, summ in s.items():
+        assert summ["C_D"] > 0 and not summ["stuck"]
+        assert summ["steps"] == 1200  # 600 / 0.5
+        assert (root / name / "case.toml").is_file()
+    # kernels were compiled (or loaded) before the runs, with a marker left
+    assert list((root / ".warmup").glob("*.done"))
+    log = (root / "sweep.log").read_text()
+    assert "4/4 done, 0 running, 0 failed, 0 remaining" in log
+    assert "warming up 2 workers" in log
+    for f in ("sweep.nc", "sweep.csv", "sweep.md"):
+        assert (root / f).is_file()
+
+
+def test_rerun_skips_every_point(reference):
+    root, _, _ = reference
+    stamp = {n: (root / n / "output" / "summary.json").stat().st_mtime_ns for n in NAMES}
+    res = run_sweep(root, n_workers=2, stream=None)
+    assert res.ok and res.count("skipped") == 4 and res.count("done") == 0
+    assert stamp == {n: (root / n / "output" / "summary.json").stat().st_mtime_ns
+                     for n in NAMES}
+
+
+def _wait_for(pred, proc, timeout=60.0):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if pred():
+            return True
+        if proc.poll() is not None:
+            return False
+        time.sleep(0.05)
+    return False
+
+
+def _same_results(a: dict, b: dict):
+    assert sorted(a) == sorted(b)
+    for n in a:
+        for k in ("C_D", "C_D_err", "V_mean", "steps", "t_end", "probe_travel"):
+            assert a[n][k] == pytest.approx(b[n][k], rel=1e-10, abs=1e-14), (n, k)
+
+
+def test_interrupted_sweep_resumes_to_the_same_results(reference, tmp_path):
+    ref_root, _, _ = reference
+    root = make_sweep(tmp_path / "sweep")
+    proc = sweep_cli(root)
+
+    def mid_way():
+        st = [point_status(root / n) for n in NAMES]
+        return "finished" in st and "partial" in st
+
+    try:
+        assert _wait_for(mid_way, proc), proc.communicate()[0] if proc.poll() else "timeout"
+        os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the whole process group
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, out
+    assert "interrupted" in out
+    st = [point_status(root / n) for n in NAMES]
+    assert "finished" in st and "partial" in st, st
+    partial = [n for n, s in zip(NAMES, st) if s == "partial"]
+
+    res = run_sweep(root, n_workers=2, stream=None)
+    assert res.ok
+    assert res.count("skipped") == st.count("finished")
+    assert all(res.results[n]["resumed"] for n in partial)
+    assert "resumed from checkpoint" in (root / partial[0] / "output" / "run.log").read_text()
+    _same_results(summaries(root), summaries(ref_root))
+
+
+def test_worker_killed_mid_point_loses_nothing(reference, tmp_path):
+    ref_root, _, _ = reference
+    root = make_sweep(tmp_path / "sweep")
+    proc = sweep_cli(root)
+    victim = {}
+
+    def running_point():
+        for n in NAMES:
+            lock = root / n / "output" / "run.lock"
+            if (root / n / "output" / "checkpoint.prev.npz").exists() and lock.exists():
+                try:
+                    victim.update(name=n, pid=json.loads(lock.read_text())["pid"])
+                except (OSError, ValueError):
+                    continue
+                return True
+        return False
+
+    try:
+        assert _wait_for(running_point, proc)
+        os.kill(victim["pid"], signal.SIGKILL)
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 0, out
+    assert f"{victim['name']}: done (resumed)" in out
+    _same_results(summaries(root), summaries(ref_root))
+
+
+def test_failed_point_is_reported_and_others_finish(tmp_path):
+    # RD needs a friction for its radii: a_B = 5 is in no calibration table
+    root = make_sweep(tmp_path / "sweep", """
+        [base.system]
+        L = 32
+        [base.run]
+        t_end = 80.0
+        [[points]]
+        method = "fpd"
+        [[points]]
+        method = "rd"
+        phi = 0.3
+        a_B = 5.0
+        probe = "B"
+    """)
+    res = run_sweep(root, n_workers=1, stream=None)
+    assert not res.ok
+    good, bad = "method=fpd__phi=0.0__a_B=6.4__probe=A", "method=rd__phi=0.3__a_B=5.0__probe=B"
+    assert res.results[good]["status"] == "done"
+    assert res.results[bad]["status"] == "failed"
+    assert "friction" in res.results[bad]["error"]
+    assert json.loads((root / bad / "failed.json").read_text())["exit_code"] == 2
+    assert f"{bad}: failed:" in (root / "sweep.log").read_text()
+    rows = {r["name"]: r for r in collect_rows(load_sweep(root))}
+    assert rows[bad]["status"] == "failed" and "friction" in rows[bad]["error"]
+    assert rows[good]["status"] == "finished" and rows[good]["C_D"] > 0
+
+
+def test_collect_dataset_and_table(reference):
+    import xarray as xr
+
+    root, _, _ = reference
+    paths = collect(root)
+    assert [p.name for p in paths] == ["sweep.nc", "sweep.csv", "sweep.md"]
+    s = summaries(root)
+    with xr.open_dataset(root / "sweep.nc") as ds:
+        assert ds.attrs["Conventions"] == "CF-1.11"
+        assert dict(ds.sizes) == {"F": 2, "probe": 2}
+        assert list(ds["probe"].values) == ["A", "B"]
+        v = ds["C_D"].sel(F=0.4, probe="B").item()
+        assert v == pytest.approx(s["F=0.4__probe=B"]["C_D"], rel=1e-14)
+        r = ds["C_D_ratio"].sel(F=0.2, probe="A").item()
+        assert r == pytest.approx(s["F=0.2__probe=A"]["C_D_ratio"], rel=1e-14)
+        for k in ("C_D_err", "dV_over_V", "probe_travel", "stuck", "C_D_ratio_err"):
+            assert "long_name" in ds[k].attrs
+        assert (ds["stuck"].values == 0).all()
+        dv = ds["dV_over_V"].values
+        assert ((dv > 0) & (dv < 1)).all()
+    rows = (root / "sweep.csv").read_text().splitlines()
+    assert rows[0].startswith("name,status,F,probe,C_D,C_D_err,C_D1,C_D_ratio")
+    assert len(rows) == 5
+    md = (root / "sweep.md").read_text()
+    assert md.count("| finished |") == 4 and "C_D/C_D^(1)" in md
+
+
+def test_cli_list_and_collect(tmp_path):
+    root = make_sweep(tmp_path / "s", "[grid]\nF = [0.1, 0.2]\n[base.system]\nL = 32\n")
+    out = subprocess.run([sys.executable, "-m", "fpd_fv", "sweep", str(root), "--list"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.split() == ["new", "F=0.1", "new", "F=0.2"]
+    out = subprocess.run([sys.executable, "-m", "fpd_fv", "collect", str(root)],
+                         capture_output=True, text=True)
+    assert out.returncode == 0 and "0/2 points finished" in out.stdout
+    bad = make_sweep(tmp_path / "bad", "[grid]\nphy = [0.1]\n")
+    out = subprocess.run([sys.executable, "-m", "fpd_fv", "sweep", str(bad)],
+                         capture_output=True, text=True)
+    assert out.returncode == 2 and out.stderr.count("\n") == 1
+    assert "did you mean 'phi'" in out.stderr
