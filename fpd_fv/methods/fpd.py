@@ -10,11 +10,10 @@ Equations (lattice units: spacing 1, rho, eta_s; time rho/eta_s)::
 One step from t^n (fields u, v, p; profiles at R^n) to t^{n+1}:
 
 1. forces at R^n, spread on the faces; the uniform counter force -F/L^2 on x-faces;
-2. momentum residual r = -rho (v.grad v)^n + D[eta^n] v^n - grad p^n + f^n;
-3. "implicit" scheme: solve (rho/dt - D[eta^n]) dv = r (backward Euler viscous
-   stress, u and v coupled; explicit advection and forces);
-   "explicit" scheme: dv = (dt/rho) r (forward Euler, the published scheme);
-4. v* = v^n + dv; projection v^{n+1} = v* - (dt/rho) grad phi, p^{n+1} = p^n + phi;
+2.-4. the fluid step of :class:`fpd_fv.fluid.Fluid` with eta^n and f^n: "implicit"
+   is SBDF2 (viscous stress implicit, u and v coupled; advection and forces
+   extrapolated), "explicit" forward Euler (the published scheme); then the
+   incremental FFT projection;
 5. V^{n+1} = profile average of v^{n+1};  R^{n+1} = R^n + dt V^{n+1}; resample profiles.
 
 Total momentum: every flux-form stencil sums to zero over the periodic lattice, the
