@@ -12,6 +12,9 @@ by its relative error and the steep end does not swamp the rest.  Two variants:
 - ``free``: (Phi_J, alpha) per method (per group);
 - ``shared``: one Phi_J for all groups, one alpha per group.
 
+Phi_J is bounded to (max Phi, 1); ``phi_J_at_bound`` flags a fit that ran into 1
+(the data do not show the divergence: too few dense points, or unconverged ones).
+
 Uncertainties: the square roots of the diagonal of (J^T J)^-1 of the weighted
 residuals (``*_err``, the statistical errors taken at face value), and the same
 scaled by sqrt(chi^2/dof) when that exceeds one (``*_err_scaled``, the Birge ratio:
@@ -64,6 +67,7 @@ class GroupFit:
     correlation: float
     phi_J_err_scaled: float = math.nan
     alpha_err_scaled: float = math.nan
+    phi_J_at_bound: bool = False
 
     def as_dict(self):
         return asdict(self)
@@ -82,6 +86,7 @@ class SharedFit:
     n: dict[str, int]
     phi_J_err_scaled: float = math.nan
     alpha_err_scaled: dict[str, float] = field(default_factory=dict)
+    phi_J_at_bound: bool = False
 
     def as_dict(self):
         return asdict(self)
@@ -134,7 +139,7 @@ def fit_free(phi, r, r_err, group="") -> GroupFit:
     corr = float(cov[0, 1] / (err[0] * err[1])) if np.all(err > 0) else math.nan
     return GroupFit(group, float(x[0]), float(err[0]), float(x[1]), float(err[1]), chi2,
                     dof, len(p), float(p.min()), float(p.max()), corr,
-                    float(err[0] * scale), float(err[1] * scale))
+                    float(err[0] * scale), float(err[1] * scale), bool(x[0] > hi - 1e-6))
 
 
 def fit_shared(groups: Mapping[str, tuple]) -> SharedFit:
@@ -167,7 +172,8 @@ def fit_shared(groups: Mapping[str, tuple]) -> SharedFit:
                      {g: float(err[1 + i]) for i, g in enumerate(names)},
                      chi2, dof, {g: len(data[g][0]) for g in names},
                      float(err[0] * scale),
-                     {g: float(err[1 + i] * scale) for i, g in enumerate(names)})
+                     {g: float(err[1 + i] * scale) for i, g in enumerate(names)},
+                     bool(x[0] > hi - 1e-6))
 
 
 # ----------------------------------------------------------------------------- tables
@@ -252,15 +258,17 @@ def format_fit(res: dict) -> str:
              "| group | fit | Φ_J | α | χ²/dof | points | Φ range |",
              "|---|---|---|---|---|---|---|"]
     for g, f in res.get("free", {}).items():
-        lines.append(f"| {g} | free | {f['phi_J']:.4f} ± {f['phi_J_err_scaled']:.2g} | "
+        flag = " (at bound)" if f.get("phi_J_at_bound") else ""
+        lines.append(f"| {g} | free | {f['phi_J']:.4f} ± {f['phi_J_err_scaled']:.2g}{flag} | "
                      f"{f['alpha']:.3f} ± {f['alpha_err_scaled']:.2g} | "
                      f"{f['chi2']:.3g}/{f['dof']} | {f['n']} | "
                      f"{f['phi_min']:.3f}–{f['phi_max']:.3f} |")
     sh = res.get("shared")
     if sh:
         for g in sh["alpha"]:
+            flag = " (at bound)" if sh.get("phi_J_at_bound") else ""
             lines.append(f"| {g} | shared Φ_J | {sh['phi_J']:.4f} ± "
-                         f"{sh['phi_J_err_scaled']:.2g} | {sh['alpha'][g]:.3f} ± "
+                         f"{sh['phi_J_err_scaled']:.2g}{flag} | {sh['alpha'][g]:.3f} ± "
                          f"{sh['alpha_err_scaled'][g]:.2g} | {sh['chi2']:.3g}/{sh['dof']} "
                          f"| {sh['n'][g]} | |")
     for g, why in res.get("skipped", {}).items():

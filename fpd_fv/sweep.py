@@ -103,7 +103,8 @@ else:  # pragma: no cover
 
 __all__ = ["SWEEP_FILE", "SweepError", "Point", "Sweep", "load_sweep", "prepare",
            "run_point", "point_status", "run_sweep", "collect", "collect_rows",
-           "sweep_main", "collect_main", "case_toml", "TABLE_COLUMNS"]
+           "sweep_main", "collect_main", "case_toml", "TABLE_COLUMNS", "sweep_toml",
+           "write_sweep", "study_arguments", "study_out", "run_study_sweep"]
 
 SWEEP_FILE = "sweep.toml"
 LOG_FILE = "sweep.log"
@@ -507,9 +508,11 @@ def warmup_cases(sweep: Sweep) -> list[dict]:
         d = p.case.to_dict()
         s, fl, r = d["system"], d["fluid"], d["run"]
         a = max(s["a_A"], s["a_B"])
-        L = max(32, int(math.ceil(2 * (a + 4 * fl["xi"]))) + 4)
+        hosts = s["phi"] > 0
+        # hosts need a box that holds a few of them at phi = 0.3
+        L = max(64 if hosts else 32, int(math.ceil(2 * (a + 4 * fl["xi"]))) + 4)
         w = copy.deepcopy(d)
-        w["system"].update(L=L, phi=0.0 if s["phi"] == 0 else 0.3, seed=1)
+        w["system"].update(L=L, phi=0.3 if hosts else 0.0, seed=1)
         step = r["dt"] if r["dt"] is not None else r["dt_init"]
         w["run"].update(t_end=3 * step, progress_every=1e9, log_every=10 ** 6)
         w["output"].update(checkpoint_every=1e9)
@@ -1054,6 +1057,83 @@ def _write_nc(sweep, rows) -> Path:
     ds.to_netcdf(tmp, engine="netcdf4", encoding=enc)
     os.replace(tmp, path)
     return path
+
+
+# ----------------------------------------------------------------------------- scripts
+
+
+def sweep_toml(base: dict, grid: dict | None = None, points: list[dict] | None = None,
+               dims: list[str] | None = None, header: str = "") -> str:
+    """The text of a sweep.toml: ``base`` a case-shaped dict, ``grid`` key -> list,
+    ``points`` a list of key -> value dicts (keys as in sweep.toml: ``phi``,
+    ``run.t_end``), ``dims`` the optional [sweep] dims."""
+    def key(k):  # a dotted bare key (run.t_end) is a TOML dotted key
+        return k
+
+    lines = [f"# {ln}" for ln in header.splitlines()]
+    if dims:
+        lines += ["[sweep]", "dims = [" + ", ".join(json.dumps(d) for d in dims) + "]", ""]
+    lines.append("[base]")
+    known = list(_defaults())
+    order = sorted(base, key=lambda k: known.index(k) if k in known else len(known))
+    lines += [f"{k} = {_toml_value(base[k])}" for k in order if not isinstance(base[k], dict)]
+    for sec in order:
+        table = base[sec]
+        if isinstance(table, dict) and any(v is not None for v in table.values()):
+            lines += [f"[base.{sec}]"] + [f"{k} = {_toml_value(v)}"
+                                          for k, v in table.items() if v is not None]
+    if grid:
+        lines += ["", "[grid]"] + [f"{key(k)} = [{', '.join(_toml_value(v) for v in vals)}]"
+                                   for k, vals in grid.items()]
+    for p in points or []:
+        lines += ["", "[[points]]"] + [f"{key(k)} = {_toml_value(v)}" for k, v in p.items()]
+    return "\n".join(lines) + "\n"
+
+
+def write_sweep(sweep_dir, base: dict, grid=None, points=None, dims=None,
+                header: str = "") -> Path:
+    """Write ``SWEEP_DIR/sweep.toml`` (see :func:`sweep_toml`), validated first; an
+    identical existing file is left untouched."""
+    sweep_dir = Path(sweep_dir)
+    text = sweep_toml(base, grid, points, dims, header)
+    parse_sweep(tomllib.loads(text), sweep_dir, text)  # refuse a bad sweep early
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    path = sweep_dir / SWEEP_FILE
+    if not path.exists() or path.read_text(encoding="utf-8") != text:
+        _write_text_atomic(path, text)
+    return path
+
+
+def study_arguments(parser: argparse.ArgumentParser, default_out: str) -> None:
+    """The options every study script shares: --quick, --out, --workers,
+    --scheduler, --plot-only, --docs."""
+    parser.add_argument("--quick", action="store_true",
+                        help="the quick mode (minutes): fewer, shorter runs")
+    parser.add_argument("--out", type=Path, default=None,
+                        help=f"results directory (default {default_out}[-quick])")
+    g = parser.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None,
+                   help="LocalCluster worker processes (default: one per core)")
+    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the points on the dask scheduler at ADDRESS")
+    parser.add_argument("--plot-only", action="store_true",
+                        help="run nothing: collect what is finished and plot it")
+    parser.add_argument("--docs", type=Path, default=None, metavar="DIR",
+                        help="also write a small PNG of the figure into DIR "
+                             "(docs/figures for docs/results.md)")
+
+
+def study_out(args, default_out: str) -> Path:
+    return args.out or Path(default_out + ("-quick" if args.quick else ""))
+
+
+def run_study_sweep(sweep_dir, args) -> list[dict]:
+    """Run (unless --plot-only) and collect a study's sweep; returns collect_rows."""
+    if not args.plot_only:
+        run_sweep(sweep_dir, scheduler=args.scheduler, n_workers=args.workers)
+    sweep = load_sweep(sweep_dir)
+    collect(sweep)
+    return collect_rows(sweep)
 
 
 # ----------------------------------------------------------------------------- CLI

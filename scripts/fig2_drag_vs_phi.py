@@ -1,0 +1,144 @@
+"""Result 2: C_D / C_D^(1) against the area fraction Phi for FPD and RD, with the fit
+of the divergence law C_D/C_D^(1) = [(Phi_J - Phi)/Phi_J]^(-alpha).
+
+What it shows: the drag rises steeply towards a jamming fraction Phi_J; with
+hydrodynamic interactions (FPD) far more steeply than without (RD), and for FPD the
+ratio does not depend on L (SPEC section 6).  F = 0.5, probe A; L = 64 and 128 (FPD
+also 256 in the full mode).  RD below Phi ~ 0.5 is unphysical (the probe cuts a
+tunnel) and is left out of its fit.  Each run lasts until the probe has travelled
+about N_TRAVEL box lengths at the drag the law predicts (estimated; capped).
+
+Units: lattice units (spacing 1, rho = eta_s = 1).
+
+Run:   python scripts/fig2_drag_vs_phi.py --quick   (16 short runs, ~3 min on one core;
+                                                     a demonstration, not converged)
+       python scripts/fig2_drag_vs_phi.py           (55 runs of 3 box lengths; about
+                                                     10 core-days, L = 256 dominates:
+                                                     use --scheduler on a cluster)
+Writes RESULTS/fig2_drag_vs_phi.{csv,nc,png}, RESULTS/fit.json (and fit.md); the
+sweep in RESULTS/sweep/ (RESULTS: --out, default results/fig2_drag_vs_phi[-quick]).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+
+import numpy as np
+
+from fpd_fv.calibration import friction
+from fpd_fv.cli import write_json_atomic
+from fpd_fv.fit import divergence_law, fit_rows, format_fit
+from fpd_fv.sweep import run_study_sweep, study_arguments, study_out, write_sweep
+
+NAME = "fig2_drag_vs_phi"
+
+# ---------------------------------------------------------------- parameters
+F = 0.5
+PHI_FULL = [0.1, 0.2, 0.3, 0.4, 0.5, 0.55, 0.6, 0.625, 0.65, 0.675, 0.7]
+PHI_QUICK = [0.3, 0.5, 0.6, 0.65]
+SIZES_FULL = {"fpd": [64, 128, 256], "rd": [64, 128]}
+SIZES_QUICK = {"fpd": [64, 128], "rd": [64, 128]}
+#: a rough guess of the law, only to size the runs (Phi_J, alpha per method)
+GUESS = {"fpd": (0.78, 2.0), "rd": (0.78, 0.6)}
+RD_PHI_MIN = 0.5
+
+
+def run_length(method, L, phi, travel, t_min, t_max):
+    """t_end for a probe travel of ``travel`` box lengths at the guessed drag."""
+    C1 = friction(L, 8.96)[0]
+    ratio = divergence_law(phi, *GUESS[method])
+    V = 0.89 * F / (C1 * float(ratio))
+    return float(min(t_max, max(t_min, round(travel * L / V, -2))))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    study_arguments(ap, f"results/{NAME}")
+    ap.add_argument("--seeds", type=int, default=1, help="random starts per point")
+    args = ap.parse_args(argv)
+    out = study_out(args, f"results/{NAME}")
+    quick = args.quick
+    phis = PHI_QUICK if quick else PHI_FULL
+    sizes = SIZES_QUICK if quick else SIZES_FULL
+    travel, t_min, t_max = (0.5, 1500.0, 3000.0) if quick else (3.0, 3000.0, 1.5e6)
+
+    # ------------------------------------------------------------ the sweep
+    base = {"system": {"probe": "A"}, "drive": {"F": F},
+            "output": {"particles_every": 0.0, "fields_every": 0.0}}
+    points = []
+    for method, Ls in sizes.items():
+        for L in Ls:
+            for phi in phis:
+                for seed in range(1, args.seeds + 1):
+                    tq = t_max if L == 64 else t_max / 2 if quick else t_max
+                    points.append({"method": method, "L": L, "phi": phi, "seed": seed,
+                                   "run.t_end": run_length(method, L, phi, travel, t_min, tq)})
+    write_sweep(out / "sweep", base, points=points, dims=["method", "L", "phi", "seed"],
+                header=__doc__.split("\n\n")[0])
+    rows = run_study_sweep(out / "sweep", args)
+
+    # ------------------------------------------------------------ data and fit
+    shutil.copyfile(out / "sweep" / "sweep.csv", out / f"{NAME}.csv")
+    shutil.copyfile(out / "sweep" / "sweep.nc", out / f"{NAME}.nc")
+    res = fit_rows(rows, by=("method",), phi_min={"rd": RD_PHI_MIN})
+    res["by_L"] = fit_rows(rows, by=("method", "L"), phi_min={"rd": RD_PHI_MIN},
+                           mode="free")["free"]
+    write_json_atomic(out / "fit.json", res)
+    (out / "fit.md").write_text(format_fit(res), encoding="utf-8")
+
+    # ------------------------------------------------------------ figure
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    marker = {64: "o", 128: "s", 256: "^"}
+    color = {"fpd": "C0", "rd": "C3"}
+    for method, Ls in sizes.items():
+        for L in Ls:
+            sel = [r for r in rows if r["method"] == method and r["L"] == L
+                   and r["status"] == "finished"]
+            mv = [r for r in sel if r["C_D_ratio"] is not None]
+            st = [r for r in sel if r["stuck"]]
+            if mv:
+                phi = np.array([r["phi_realised"] for r in mv])
+                y = np.array([r["C_D_ratio"] for r in mv])
+                e = np.array([r["C_D_ratio_err"] or 0 for r in mv])
+                unphys = (method == "rd") & (phi < RD_PHI_MIN)
+                ax.errorbar(phi[~unphys], y[~unphys], e[~unphys], fmt=marker[L],
+                            color=color[method], ms=5, capsize=2,
+                            label=f"{method.upper()} L = {L}")
+                if unphys.any():
+                    ax.plot(phi[unphys], y[unphys], marker[L], mfc="none",
+                            color=color[method], ms=5)
+            if st:
+                ax.plot([r["phi_realised"] for r in st], [1.0] * len(st), "x",
+                        color=color[method], ms=7)
+    for method in sizes:
+        f = res["free"].get(method)
+        if f:
+            x = np.linspace(0.0, f["phi_max"], 200)
+            ax.plot(x, divergence_law(x, f["phi_J"], f["alpha"]), "-", lw=1,
+                    color=color[method],
+                    label=rf"fit: $\Phi_J$ = {f['phi_J']:.3f}, $\alpha$ = {f['alpha']:.2f}")
+    ax.set_yscale("log")
+    ax.set_xlabel(r"$\Phi$")
+    ax.set_ylabel(r"$C_D / C_D^{(1)}$")
+    ax.set_title(f"drag against area fraction (F = {F:g})"
+                 + (" — quick mode, not converged" if quick else ""), fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / f"{NAME}.png", dpi=150)
+    if args.docs:
+        args.docs.mkdir(parents=True, exist_ok=True)
+        fig.savefig(args.docs / f"{NAME}{'-quick' if quick else ''}.png", dpi=70)
+    print(format_fit(res), end="")
+    print(f"-> {out / NAME}.{{csv,nc,png}}, {out / 'fit.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

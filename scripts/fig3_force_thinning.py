@@ -1,0 +1,117 @@
+"""Result 3: force thinning near jamming: C_D and delta V_p / V_p against the drag
+force F at Phi = 0.65, for FPD and RD, marking the points where the probe is stuck.
+
+What it shows (SPEC section 6): near jamming the probe does not move for small F
+and moves above a yield force; above it C_D falls steeply with F.  The velocity
+fluctuations delta V_p / V_p are large near the yield force; FPD's are smoother than
+RD's.  Phi = 0.65, probe A, F from 0.01 to 10; L = 64 (and 256 in the full mode).
+Each run lasts until the probe has travelled about N_TRAVEL box lengths at a
+guessed drag (capped); a probe that travels less than stuck_travel a_p, or whose
+mean velocity is not measurably positive, is reported stuck (no C_D).
+
+Units: lattice units (spacing 1, rho = eta_s = 1).
+
+Run:   python scripts/fig3_force_thinning.py --quick   (L = 64, 6 forces x 2 methods,
+                                                        short: ~4 min on one core)
+       python scripts/fig3_force_thinning.py           (L = 64 and 256, 9 forces x 2
+                                                        methods: about 3 core-days,
+                                                        FPD at L = 256 dominates)
+Writes RESULTS/fig3_force_thinning.{csv,nc,png}; the sweep in RESULTS/sweep/
+(RESULTS: --out, default results/fig3_force_thinning[-quick]).
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+
+import numpy as np
+
+from fpd_fv.calibration import friction
+from fpd_fv.sweep import run_study_sweep, study_arguments, study_out, write_sweep
+
+NAME = "fig3_force_thinning"
+
+# ---------------------------------------------------------------- parameters
+PHI = 0.65
+F_FULL = [0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0]
+F_QUICK = [0.01, 0.1, 0.3, 1.0, 3.0, 10.0]
+L_FULL, L_QUICK = [64, 256], [64]
+#: guessed C_D / C_D^(1) at Phi = 0.65 and F = 0.5, only to size the runs
+RATIO_GUESS = {"fpd": 36.0, "rd": 3.0}
+
+
+def run_length(method, L, F, travel, t_min, t_max):
+    """t_end for ``travel`` box lengths at the guessed drag (thinning ignored)."""
+    V = 0.89 * F / (friction(L, 8.96)[0] * RATIO_GUESS[method])
+    return float(min(t_max, max(t_min, round(travel * L / V, -2))))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    study_arguments(ap, f"results/{NAME}")
+    args = ap.parse_args(argv)
+    out = study_out(args, f"results/{NAME}")
+    quick = args.quick
+    Fs, Ls = (F_QUICK, L_QUICK) if quick else (F_FULL, L_FULL)
+    travel, t_min, t_max = (0.3, 1000.0, 3000.0) if quick else (2.0, 3000.0, 1.5e6)
+
+    # ------------------------------------------------------------ the sweep
+    base = {"system": {"phi": PHI, "probe": "A"},
+            "output": {"particles_every": 0.0, "fields_every": 0.0}}
+    points = [{"method": m, "L": L, "F": F, "run.t_end": run_length(m, L, F, travel,
+                                                                   t_min, t_max)}
+              for m in ("fpd", "rd") for L in Ls for F in Fs]
+    write_sweep(out / "sweep", base, points=points, dims=["method", "L", "F"],
+                header=__doc__.split("\n\n")[0])
+    rows = run_study_sweep(out / "sweep", args)
+    shutil.copyfile(out / "sweep" / "sweep.csv", out / f"{NAME}.csv")
+    shutil.copyfile(out / "sweep" / "sweep.nc", out / f"{NAME}.nc")
+
+    # ------------------------------------------------------------ figure
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(8, 3.5))
+    color = {"fpd": "C0", "rd": "C3"}
+    ls = {64: "-", 256: "--"}
+    for m in ("fpd", "rd"):
+        for L in Ls:
+            sel = sorted((r for r in rows if r["method"] == m and r["L"] == L
+                          and r["status"] == "finished"), key=lambda r: r["F"])
+            mv = [r for r in sel if not r["stuck"]]
+            st = [r for r in sel if r["stuck"]]
+            lab = f"{m.upper()} L = {L}"
+            if mv:
+                F = np.array([r["F"] for r in mv])
+                a1.errorbar(F, [r["C_D"] for r in mv], [r["C_D_err"] or 0 for r in mv],
+                            fmt="o" + ls[L], color=color[m], ms=4, capsize=2, label=lab)
+                a2.plot(F, [r["dV_over_V"] for r in mv], "o" + ls[L], color=color[m],
+                        ms=4, label=lab)
+            if st:  # stuck: no C_D; marked along the bottom of the panel
+                a1.plot([r["F"] for r in st], [0.04 if m == "fpd" else 0.1] * len(st), "x",
+                        color=color[m], ms=8, label=f"{lab}: stuck",
+                        transform=a1.get_xaxis_transform())
+    for a in (a1, a2):
+        a.set_xscale("log")
+        a.set_xlabel("F")
+    a1.set_yscale("log")
+    a1.set_ylabel(r"$C_D$")
+    a2.set_yscale("log")
+    a2.set_ylabel(r"$\delta V_p / \bar V_p$")
+    a1.legend(fontsize=7)
+    fig.suptitle(rf"$\Phi$ = {PHI}" + (" — quick mode, not converged" if quick else ""),
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / f"{NAME}.png", dpi=150)
+    if args.docs:
+        args.docs.mkdir(parents=True, exist_ok=True)
+        fig.savefig(args.docs / f"{NAME}{'-quick' if quick else ''}.png", dpi=70)
+    print((out / "sweep" / "sweep.md").read_text(), end="")
+    print(f"-> {out / NAME}.{{csv,nc,png}}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
