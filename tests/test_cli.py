@@ -143,7 +143,8 @@ def test_finished_run_is_not_overwritten(case_dir, fake_sim, capsys):
     capsys.readouterr()
     before = snapshot(case_dir)
     assert cli.main([str(case_dir)]) == 2
-    assert "already holds a finished run; use --overwrite" in one_error_line(capsys)
+    msg = one_error_line(capsys)
+    assert "already holds a finished run" in msg and "--overwrite" in msg and "t_end" in msg
     assert snapshot(case_dir) == before
     assert len(fake_sim.calls) == 1
 
