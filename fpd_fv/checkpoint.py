@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import zipfile
 from pathlib import Path
 
@@ -58,13 +59,27 @@ def save(outdir, state: dict, case, step: int, t: float) -> Path:
     meta = {"version": __version__, "step": int(step), "t": float(t),
             "case_fingerprint": fingerprint(case)}
     tmp = outdir / (NAME + ".tmp")
-    with open(tmp, "wb") as f:
-        np.savez(f, __meta__=np.array(json.dumps(meta)), **state)
-        f.flush()
-        os.fsync(f.fileno())
+    try:
+        with open(tmp, "wb") as f:
+            np.savez(f, __meta__=np.array(json.dumps(meta)), **state)
+            f.flush()
+            os.fsync(f.fileno())
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # a full disk: give the partial file's room back
+        raise
     cur = outdir / NAME
     if cur.exists():
-        os.replace(cur, outdir / PREV)
+        # keep the current generation as PREV without ever leaving NAME missing: a kill
+        # between "NAME -> PREV" and "tmp -> NAME" would leave only PREV, and the next
+        # save (finding no NAME) would not rotate, so PREV would fall two generations
+        # behind the output files
+        link = outdir / (PREV + ".tmp")
+        link.unlink(missing_ok=True)
+        try:
+            os.link(cur, link)
+        except OSError:  # a file system without hard links
+            shutil.copyfile(cur, link)
+        os.replace(link, outdir / PREV)
     os.replace(tmp, cur)
     _fsync_dir(outdir)
     return cur
@@ -131,14 +146,12 @@ class RunLock:
         """Raise CheckpointError if a live process holds the lock (creates nothing)."""
         import socket
 
-        holder = self._holder() if self.path.exists() else None
-        if holder is None:
+        if not self.path.exists():
             return
-        if holder.get("host") == socket.gethostname() and not _alive(holder.get("pid")):
-            return  # stale: acquire() will take it over
-        raise CheckpointError(f"{self.path.parent.parent.name}/ is already being run by pid "
-                              f"{holder.get('pid')} on {holder.get('host')} "
-                              f"(lock file output/run.lock)")
+        holder = self._holder()
+        if self._is_stale(holder, socket.gethostname()):
+            return  # acquire() will take it over
+        raise CheckpointError(self._held_message(holder))
 
     def acquire(self):
         import socket
@@ -149,25 +162,46 @@ class RunLock:
                 fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
             except FileExistsError:
                 holder = self._holder()
-                if holder and holder.get("host") == me["host"] and not _alive(holder.get("pid")):
-                    self.stale = holder
+                if self._is_stale(holder, me["host"]):
+                    self.stale = holder or {"pid": "unknown", "host": "unknown"}
                     self.path.unlink(missing_ok=True)
                     continue
-                who = (f"pid {holder.get('pid')} on {holder.get('host')}" if holder
-                       else "an unknown process")
-                raise CheckpointError(f"{self.path.parent.parent.name}/ is already being run by "
-                                      f"{who} (lock file output/run.lock)")
+                raise CheckpointError(self._held_message(holder)) from None
             with os.fdopen(fd, "w") as f:
                 json.dump(me, f)
             self.held = True
             return self
         raise CheckpointError("could not take output/run.lock")
 
+    #: an unreadable lock file older than this [s] is stale (its writer died between
+    #: creating and filling it); a younger one may be being written right now
+    UNREADABLE_STALE_AFTER = 10.0
+
+    def _is_stale(self, holder, host) -> bool:
+        """A lock of a dead process on this host, or an old unreadable lock file.  A
+        live pid, or any lock of another host (whose pids cannot be checked), holds."""
+        if holder is None:
+            import time
+
+            try:
+                age = time.time() - self.path.stat().st_mtime
+            except FileNotFoundError:
+                return True
+            return age > self.UNREADABLE_STALE_AFTER
+        return holder.get("host") == host and not _alive(holder.get("pid"))
+
+    def _held_message(self, holder) -> str:
+        who = (f"pid {holder.get('pid')} on host {holder.get('host')}" if holder
+               else "an unknown process (output/run.lock is being written)")
+        return (f"{self.path.parent.parent.name}/ is already being run by {who} (lock file "
+                f"output/run.lock; remove it only if that process is gone)")
+
     def _holder(self):
         try:
-            return json.loads(self.path.read_text())
+            holder = json.loads(self.path.read_text())
         except (OSError, ValueError):
             return None
+        return holder if isinstance(holder, dict) and "pid" in holder else None
 
     def release(self):
         if self.held:

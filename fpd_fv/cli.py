@@ -191,12 +191,20 @@ def run_command(argv: list[str]) -> int:
 _FILE_ONLY = {"file_only": True}
 
 
+class _QuietFileHandler(logging.FileHandler):
+    """run.log that fails silently: on a full disk logging's default would print a
+    traceback to stderr for every record, burying the one error line."""
+
+    def handleError(self, record):  # noqa: N802 - logging's name
+        pass
+
+
 def _setup_logging(logfile: Path) -> tuple[logging.Logger, list[logging.Handler]]:
     """Logger "fpd_fv": everything from INFO to run.log, warnings also to stderr."""
     log = logging.getLogger(PROG)
     log.setLevel(logging.INFO)
     log.propagate = False
-    to_file = logging.FileHandler(logfile, encoding="utf-8")
+    to_file = _QuietFileHandler(logfile, encoding="utf-8")
     to_file.setFormatter(logging.Formatter(
         "%(asctime)s %(levelname)-7s %(name)s: %(message)s"))
     to_file.setLevel(logging.INFO)

@@ -553,6 +553,9 @@ class RunOutput:
         self.means = ProbeFrameMeans(self.L, self.radius, self.species, n_bins,
                                      fluid.get("eta_s", 1.0), fluid.get("eta_p", 50.0))
         self._means_title = f"fpd_fv probe-frame accumulators {what}"
+        # samples in means.nc: a flush with nothing new must not rotate means.nc into
+        # .means.prev.nc, or the generation matching the previous checkpoint is lost
+        self._means_on_disk = None
         if start is not None and int(start.get("means", 0)) > 0:
             self._load_means(int(start["means"]))
         self._closed = False
@@ -735,6 +738,8 @@ class RunOutput:
                     have = int(ds["n_samples"][...])
                 if have == n:
                     self.means.load(p)
+                    if p == path:
+                        self._means_on_disk = n
                     return
         raise ValueError(f"cannot resume: no means file in {self.outdir} holds {n} samples")
 
@@ -745,8 +750,10 @@ class RunOutput:
         for rec in (self._probe, self._particles, self._fields):
             if rec is not None:
                 rec.sync()
-        self.means.write(self.outdir / FILES["means"],
-                         self._attrs(self._means_title, CONVENTIONS))
+        if self.means.n_samples != self._means_on_disk:
+            self.means.write(self.outdir / FILES["means"],
+                             self._attrs(self._means_title, CONVENTIONS))
+            self._means_on_disk = self.means.n_samples
 
     def counts(self) -> dict:
         """Records on disk per file (flushes first): keys probe, particles, fields,

@@ -11,6 +11,7 @@ to land on ``t_end``.
 """
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import math
@@ -40,8 +41,7 @@ def initial_state(case):
     phi (:func:`fpd_fv.particles.choose_counts`) and a reproducible random packing from
     ``seed`` (:func:`fpd_fv.packing.random_packing`, overlaps 1 - R/sigma <= 0.02).
     """
-    from .packing import random_packing
-    from .particles import area_fraction, choose_counts, make_radii
+    from .particles import area_fraction
 
     s = case.system
     L = s.L
@@ -50,9 +50,8 @@ def initial_state(case):
         pos = np.array([[0.5 * L, 0.5 * L]])
         info = None
     else:
-        N_A, N_B, _ = choose_counts(L, s.phi, s.a_A, s.a_B, probe=s.probe)
-        radius, _ = make_radii(N_A, N_B, probe=s.probe, a_A=s.a_A, a_B=s.a_B)
-        pos, info = random_packing(L, radius, s.seed, return_info=True)
+        radius, pos, info = _packing(L, s.phi, s.a_A, s.a_B, s.probe, s.seed)
+        radius, pos = radius.copy(), pos.copy()
     N_A = int(np.sum(radius == s.a_A)) if s.a_A != s.a_B else int(s.probe == "A") * len(radius)
     counts = {"N_A": N_A, "N_B": int(len(radius) - N_A), "phi": area_fraction(radius, L)}
     if info is not None:
@@ -105,6 +104,24 @@ class OutputFailure(RuntimeError):
     """Output or checkpoint could not be written (disk full, permissions)."""
 
 
+def _is_output_error(exc) -> bool:
+    """An OSError, or the RuntimeError netCDF4 raises for a failed write (a full disk
+    shows up as "NetCDF: HDF error")."""
+    return isinstance(exc, OSError) or (isinstance(exc, RuntimeError)
+                                        and str(exc).startswith("NetCDF:"))
+
+
+def _disk_note(outdir) -> str:
+    """'; the disk is full' when the file system of ``outdir`` has (almost) no room."""
+    import shutil
+
+    try:
+        free = shutil.disk_usage(outdir).free
+    except OSError:
+        return ""
+    return f"; the disk is full ({free} bytes free)" if free < 1 << 20 else ""
+
+
 class _StopFlag:
     """SIGINT/SIGTERM handlers that only raise a flag the run loop polls each step."""
 
@@ -146,6 +163,7 @@ def check_supported(case, outdir=None):
             case_friction(case)
         except LookupError as exc:
             raise CaseError(f"case.toml: RD needs the friction zeta_A, zeta_B: {exc}") from None
+    _check_start(case)
     if outdir is not None and Path(outdir).is_dir():
         try:
             checkpoint.RunLock(outdir).check()
@@ -153,6 +171,52 @@ def check_supported(case, outdir=None):
                 checkpoint.load(outdir, case)
         except checkpoint.CheckpointError as exc:
             raise CaseError(f"{Path(outdir).parent.name}/output: {exc}") from None
+
+
+def _check_start(case):
+    """Raise CaseError if the start configuration of ``case`` cannot be built: a box
+    that holds no host particle at the requested phi, or a packing FIRE cannot reach.
+
+    Both depend on the realised counts (:func:`fpd_fv.particles.choose_counts`), so
+    they are checked here rather than in the schema; the packing is cheap (ms) and
+    cached, so the run builds it only once.
+    """
+    from .config import CaseError
+    from .particles import choose_counts
+
+    s = case.system
+    if s.phi == 0.0:
+        return
+    N_A, N_B, phi_c = choose_counts(s.L, s.phi, s.a_A, s.a_B, probe=s.probe)
+    if N_A + N_B < 2:
+        L_min = next((L for L in range(s.L + 1, 64 * s.L)
+                      if sum(choose_counts(L, s.phi, s.a_A, s.a_B, probe=s.probe)[:2]) >= 2),
+                     None)
+        bound = f">= {L_min}" if L_min is not None else "larger"
+        raise CaseError(f"case.toml: [system] L = {s.L}: too small for the particles at "
+                        f"phi = {s.phi:g} (the nearest area fraction it holds is "
+                        f"{phi_c:.4g}, the probe alone); must be {bound} for host particles "
+                        f"at this phi, or set phi = 0")
+    try:
+        _packing(s.L, s.phi, s.a_A, s.a_B, s.probe, s.seed)
+    except (RuntimeError, ValueError) as exc:  # FIRE did not converge; beyond jamming
+        raise CaseError(f"case.toml: [system] phi = {s.phi:g}: beyond what the random start "
+                        f"can pack at L = {s.L} ({N_A + N_B} disks, phi = {phi_c:.4g}: {exc}); "
+                        f"must be lower, or L larger") from None
+
+
+@functools.lru_cache(maxsize=2)
+def _packing(L, phi, a_A, a_B, probe, seed):
+    """(radius, pos, info) of the reproducible random start; read-only arrays."""
+    from .packing import random_packing
+    from .particles import choose_counts, make_radii
+
+    N_A, N_B, _ = choose_counts(L, phi, a_A, a_B, probe=probe)
+    radius, _ = make_radii(N_A, N_B, probe=probe, a_A=a_A, a_B=a_B)
+    pos, info = random_packing(L, radius, seed, return_info=True)
+    for a in (radius, pos):
+        a.flags.writeable = False
+    return radius, pos, info
 
 
 def run_case(case, outdir, progress=None):
@@ -170,6 +234,9 @@ def run_case(case, outdir, progress=None):
         from .config import CaseError
 
         raise CaseError(str(exc)) from None
+    if lock.stale:
+        log.warning("took over output/run.lock from pid %s on %s, which is no longer "
+                    "running", lock.stale.get("pid"), lock.stale.get("host"))
     try:
         with single_threaded_blas(), _StopFlag() as stop:
             return Runner(case, outdir, progress, stop).run()
@@ -194,6 +261,7 @@ class Runner:
                      "next_fields": 0.0, "next_means": 0.0, "wall": 0.0}
         self.kinds = {}
         self.fields = hasattr(self.m, "fluid")
+        self.last_good = None  # (step, t) of the newest checkpoint on disk
 
     # -- state -----------------------------------------------------------------
     def _state(self):
@@ -208,10 +276,21 @@ class Runner:
         try:
             self.out.flush()
             checkpoint.save(self.outdir, self._state(), self.case, self.m.nstep, self.m.t)
-        except OSError as exc:
-            raise OutputFailure(f"cannot write output or checkpoint in {self.outdir} ({exc}); "
-                                f"the last complete checkpoint is kept") from exc
+        except Exception as exc:  # noqa: BLE001 - only output errors are translated
+            if not _is_output_error(exc):
+                raise
+            raise self._output_failure("write output or checkpoint", exc) from exc
+        self.last_good = (self.m.nstep, self.m.t)
         self.last_checkpoint = time.perf_counter()
+
+    def _output_failure(self, what, exc):
+        if self.last_good is not None:
+            kept = (f"the last complete checkpoint (step {self.last_good[0]}, "
+                    f"t = {self.last_good[1]:.6g}) is kept; run the case again to resume")
+        else:
+            kept = "the last complete checkpoint is kept"
+        return OutputFailure(f"cannot {what} in {self.outdir} ({exc}{_disk_note(self.outdir)}); "
+                             f"{kept}")
 
     def _resume(self):
         meta, st = checkpoint.load(self.outdir, self.case)
@@ -256,22 +335,33 @@ class Runner:
         m = self.m
         bad = None
         if not (math.isfinite(info.probe_vx) and math.isfinite(info.probe_vy)):
-            bad = "the probe velocity is not finite"
+            bad = (f"the probe velocity is not finite (V = ({info.probe_vx:.6g}, "
+                   f"{info.probe_vy:.6g}))")
         else:
-            vmax = float(np.abs(m.vel).max())
-            if not math.isfinite(vmax) or vmax * h > 1.0:
-                bad = f"a particle moved {vmax * h:.3g} lattice units in one step (runaway)"
+            speed = np.hypot(m.vel[:, 0], m.vel[:, 1])
+            i = int(np.argmax(np.where(np.isfinite(speed), speed, np.inf)))
+            vmax = float(speed[i])
+            who = "the probe (particle 0)" if i == 0 else f"particle {i}"
+            if not math.isfinite(vmax):
+                bad = f"the velocity of {who} is not finite"
+            elif vmax * h > 1.0:
+                bad = (f"runaway velocity: {who} moved {vmax * h:.3g} lattice units in one "
+                       f"step of dt = {h:.4g} (|V| = {vmax:.4g}; at most 1 is allowed)")
             elif self.fields and m.nstep % 10 == 0 and not math.isfinite(m.fluid.max_speed()):
                 bad = "the fluid velocity is not finite"
         if bad:
-            raise BlowUp(f"step {m.nstep}, t = {m.t:.6g}: {bad}; stopped, the last good "
-                         f"checkpoint is kept")
+            kept = ("the last good checkpoint" if self.last_good is None else
+                    f"the last good checkpoint (step {self.last_good[0]}, "
+                    f"t = {self.last_good[1]:.6g})")
+            raise BlowUp(f"step {m.nstep}, t = {m.t:.6g}: {bad}; stopped, {kept} is kept")
 
     # -- main loop ---------------------------------------------------------------
     def run(self):
         case, m, r, loop = self.case, self.m, self.case.run, self.loop
         self.wall0 = time.perf_counter()
         start = self._resume() if checkpoint.exists(self.outdir) else None
+        if start is not None:
+            self.last_good = (m.nstep, m.t)
         self.wall_before = loop["wall"]
         self._log_header(start is not None)
         from .output import RunOutput
@@ -280,8 +370,10 @@ class Runner:
             self.out = RunOutput(self.outdir, case, case.method, case.system.L, self.radius,
                                  self.species, m.F_eff, extra_attrs={"fpd_fv_version": __version__},
                                  start=start)
-        except OSError as exc:
-            raise OutputFailure(f"cannot open the output files in {self.outdir} ({exc})") from exc
+        except Exception as exc:  # noqa: BLE001
+            if not _is_output_error(exc):
+                raise
+            raise self._output_failure("open the output files", exc) from exc
         try:
             if start is None:
                 self.out.probe(0.0, 0.0, m.pos[0, 0], m.pos[0, 1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -290,8 +382,20 @@ class Runner:
             self.last_checkpoint = time.perf_counter()
             self._loop()
             self.checkpoint()
-        finally:
+        except BaseException:
+            # the run already failed: a close that fails too (full disk) must not hide why
+            try:
+                self.out.close()
+            except Exception as exc:  # noqa: BLE001
+                log.warning("closing the output files failed too (%s)", exc,
+                            extra={"file_only": True})
+            raise
+        try:
             self.out.close()
+        except Exception as exc:  # noqa: BLE001
+            if not _is_output_error(exc):
+                raise
+            raise self._output_failure("write output", exc) from exc
         return self.summary()
 
     def _loop(self):
@@ -312,9 +416,10 @@ class Runner:
             self.kinds[info.solver_kind] = self.kinds.get(info.solver_kind, 0) + 1
             try:
                 self._records(info)
-            except OSError as exc:
-                raise OutputFailure(f"cannot write output in {self.outdir} ({exc}); the last "
-                                    f"complete checkpoint is kept") from exc
+            except Exception as exc:  # noqa: BLE001
+                if not _is_output_error(exc):
+                    raise
+                raise self._output_failure("write output", exc) from exc
             C_run = m.F_eff / info.probe_vx if info.probe_vx > 0 else float("nan")
             if m.nstep % r.log_every == 0:
                 log.info("step %d t=%.4f dt=%.4g Vx=%.6e C_D(inst)=%.5g solver=%s its=%d",
