@@ -54,6 +54,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import time
 from pathlib import Path
 from typing import Any, Mapping
@@ -175,15 +176,34 @@ def _truncate_records(path: Path, n: int) -> None:
 
 
 class _Records:
-    """One netCDF file with an unlimited ``t`` dimension, opened for writing at
-    record ``n`` (0: created fresh by ``create(ds)``)."""
+    """One netCDF file with an unlimited ``t`` dimension, written in transactions.
+
+    Records are buffered in memory and reach the disk only in :meth:`sync` (at every
+    checkpoint and at the end): the file is copied, the new records are appended to
+    the copy, and the copy is fsync'ed and moved over the file with ``os.replace``.
+    The file on disk is therefore always a complete, closed netCDF file: a process
+    killed at any moment (even inside HDF5) leaves the previous version intact, so a
+    crash loses at most the records since the last sync.  (Appending to the file in
+    place, as HDF5 does, can corrupt the whole file when the writer is killed.)  The
+    copy costs O(file size) per sync, about a second a GB, once a checkpoint interval.
+
+    ``start`` None creates the file fresh with ``create(ds)``; an int resumes at that
+    record (records beyond it, from a run killed after its last sync, are dropped).
+    """
+
+    MAX_PENDING_BYTES = 256 * 2 ** 20  # sync early rather than hold more in memory
 
     def __init__(self, path: Path, create, attrs: dict, start: int | None):
         self.path = path
+        self.pending: list[dict[str, np.ndarray]] = []
+        self.pending_bytes = 0
+        self._history = None
         if start is None:
-            self.ds = netCDF4.Dataset(path, "w", format="NETCDF4")
-            self.ds.setncatts({k: _attr_value(v) for k, v in attrs.items()})
-            create(self.ds)
+            def fresh(ds):
+                ds.setncatts({k: _attr_value(v) for k, v in attrs.items()})
+                create(ds)
+
+            self._transaction(fresh, fresh=True)
             self.n = 0
             self.last_t = -math.inf
         else:
@@ -191,16 +211,16 @@ class _Records:
                 raise FileNotFoundError(f"cannot resume: {path} is missing")
             with netCDF4.Dataset(path, "r") as ds:
                 have = len(ds.dimensions["t"])
+                history = ds.history
+                last = float(ds["t"][start - 1]) if 0 < start <= have else -math.inf
             if have < start:
                 raise ValueError(f"cannot resume: {path.name} holds {have} records, the "
                                  f"checkpoint expects {start}")
             if have > start:
                 _truncate_records(path, start)
-            self.ds = netCDF4.Dataset(path, "a")
-            self.ds.history = (self.ds.history + "\n" + _stamp()
-                               + f" resumed at record {start}")
+            self._history = history + "\n" + _stamp() + f" resumed at record {start}"
             self.n = start
-            self.last_t = float(self.ds["t"][start - 1]) if start else -math.inf
+            self.last_t = last
 
     def check_time(self, t0, t1=None):
         t1 = t0 if t1 is None else t1
@@ -209,12 +229,77 @@ class _Records:
                              f"{self.last_t!r} (t must increase strictly)")
         self.last_t = t1
 
+    def add(self, block: dict):
+        """Buffer a block of records: ``{variable: array with the records first}``."""
+        self.pending.append(block)
+        self.pending_bytes += sum(np.asarray(v).nbytes for v in block.values())
+        if self.pending_bytes > self.MAX_PENDING_BYTES:
+            self.sync()
+
+    @property
+    def n_pending(self):
+        return sum(len(next(iter(b.values()))) for b in self.pending)
+
     def sync(self):
-        self.ds.sync()
+        """Append the buffered records to the file in one transaction."""
+        if not self.pending and self._history is None:
+            return
+        blocks, n = self.pending, self.n
+        k = sum(len(next(iter(b.values()))) for b in blocks)
+
+        def append(ds):
+            if self._history is not None:
+                ds.history = self._history
+            if not k:
+                return
+            for name in blocks[0]:
+                ds[name][n:n + k] = np.concatenate([np.asarray(b[name]) for b in blocks])
+
+        self._transaction(append)
+        self.n = n + k
+        self.pending, self.pending_bytes, self._history = [], 0, None
+
+    def _transaction(self, fn, fresh=False):
+        tmp = self.path.with_name(f".{self.path.name}.tmp")
+        try:
+            if fresh:
+                ds = netCDF4.Dataset(tmp, "w", format="NETCDF4")
+            else:
+                shutil.copyfile(self.path, tmp)
+                ds = netCDF4.Dataset(tmp, "a")
+            try:
+                fn(ds)
+            finally:
+                ds.close()
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+            os.replace(tmp, self.path)
+        except BaseException:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+            raise
+        _fsync_dir(self.path.parent)
 
     def close(self):
-        if self.ds.isopen():
-            self.ds.close()
+        self.sync()
+
+
+def _fsync_dir(path: Path):
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def _stamp() -> str:
@@ -668,19 +753,15 @@ class RunOutput:
         b["fluid_fx"].append(fluid_fx); b["fluid_fy"].append(fluid_fy)
         b["solid_fx"].append(solid_fx); b["solid_fy"].append(solid_fy)
         if len(b["t"]) >= self._probe_chunk:
-            self._write_probe()
+            self._write_probe()  # into the pending block list (on disk at the next sync)
 
     def _write_probe(self):
         b = self._buf
-        k = len(b["t"])
-        if not k:
+        if not b["t"]:
             return
-        n = self._probe.n
-        ds = self._probe.ds
-        for name, vals in b.items():
-            ds[name][n:n + k] = np.asarray(vals, dtype=np.float64)
+        self._probe.add({name: np.asarray(vals, dtype=np.float64) for name, vals in b.items()})
+        for vals in b.values():
             vals.clear()
-        self._probe.n = n + k
 
     def particles(self, t, pos_unwrapped, vel, stress_trace):
         """One record of every particle: pos_unwrapped (N, 2), vel (N, 2),
@@ -689,18 +770,14 @@ class RunOutput:
         rec.check_time(float(t))
         pos = np.asarray(pos_unwrapped, dtype=np.float64).reshape(self.N, 2)
         vel = np.asarray(vel, dtype=np.float64).reshape(self.N, 2)
-        n, ds = rec.n, rec.ds
-        ds["t"][n] = t
-        ds["x_unwrapped"][n, :] = pos[:, 0]
-        ds["y_unwrapped"][n, :] = pos[:, 1]
         w = np.mod(pos, self.L).astype(np.float32)
         w[w >= self.L] = 0.0  # float32 rounding of L - tiny
-        ds["x"][n, :] = w[:, 0]
-        ds["y"][n, :] = w[:, 1]
-        ds["vx"][n, :] = vel[:, 0]
-        ds["vy"][n, :] = vel[:, 1]
-        ds["stress_trace"][n, :] = np.asarray(stress_trace, dtype=np.float64)
-        rec.n = n + 1
+        f4 = np.float32
+        rec.add({"t": np.array([t], dtype=np.float64),
+                 "x_unwrapped": pos[None, :, 0].copy(), "y_unwrapped": pos[None, :, 1].copy(),
+                 "x": w[None, :, 0].copy(), "y": w[None, :, 1].copy(),
+                 "vx": vel[None, :, 0].astype(f4), "vy": vel[None, :, 1].astype(f4),
+                 "stress_trace": np.asarray(stress_trace, dtype=np.float64)[None, :].astype(f4)})
 
     def fields(self, t, u, v, p, sumphi_c, eta_c, eta_n):
         """One FPD snapshot of the (L, L) MAC fields (u on x-faces, v on y-faces,
@@ -718,15 +795,14 @@ class RunOutput:
         vorticity_faces_to_node(u, v, w)
         d_solv, d_visc = dissipation_fields(u, v, eta_c, eta_n, sumphi_c,
                                             self.means.eta_s, self.means.eta_p)
-        n, ds = rec.n, rec.ds
-        ds["t"][n] = t
+        block = {"t": np.array([t], dtype=np.float64)}
         for name, a in (("u", u), ("v", v), ("p", p), ("sumphi", sumphi_c), ("eta", eta_c),
                         ("eta_node", eta_n), ("vorticity", w), ("dissipation", d_visc),
                         ("dissipation_solvent", d_solv)):
-            ds[name][n, :, :] = np.asarray(a, dtype=np.float32)
-        ds["dissipation_total"][n] = float(d_visc.sum())
-        ds["dissipation_solvent_total"][n] = float(d_solv.sum())
-        rec.n = n + 1
+            block[name] = np.asarray(a, dtype=np.float32)[None].copy()
+        block["dissipation_total"] = np.array([float(d_visc.sum())])
+        block["dissipation_solvent_total"] = np.array([float(d_solv.sum())])
+        rec.add(block)
 
     # -- bookkeeping
 
