@@ -258,7 +258,9 @@ class Runner:
         self.dt_fixed = fixed_dt(case)
         self.loop = {"dt": self.dt_fixed if self.dt_fixed is not None else r.dt_init,
                      "dt_min": math.inf, "dt_max": 0.0, "next_particles": 0.0,
-                     "next_fields": 0.0, "next_means": 0.0, "wall": 0.0}
+                     "next_fields": 0.0,
+                     # probe-frame maps start after the start transient of this run
+                     "next_means": r.transient * r.t_end, "wall": 0.0}
         self.kinds = {}
         self.fields = hasattr(self.m, "fluid")
         self.last_good = None  # (step, t) of the newest checkpoint on disk

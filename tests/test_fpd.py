@@ -112,3 +112,23 @@ def test_default_scheme_follows_explicit_published_scheme():
         a = np.interp(t, te, ve)
         b = np.interp(t, ti, vi)
         assert b == pytest.approx(a, rel=0.01), t
+
+
+def test_steady_power_balance_drag_work_equals_viscous_dissipation(tmp_path):
+    # energy conservation of the discrete scheme: the spread drag does work F V on the
+    # fluid (exactly, by the adjointness of spreading and averaging), the counter force
+    # none (total momentum is zero), advection none (skew-symmetric); in the steady
+    # state all of it is dissipated, sum 1/2 eta Gamma:Gamma = F V
+    import xarray as xr
+
+    from fpd_fv.simulation import run_case
+
+    c = Case.from_dict({"method": "fpd", "system": {"L": 64}, "drive": {"F": 0.5},
+                        "run": {"t_end": 1500.0}, "output": {"fields_every": 500.0}})
+    run_case(c, tmp_path)
+    with xr.open_dataset(tmp_path / "fields.nc") as f, xr.open_dataset(tmp_path / "probe.nc") as p:
+        diss = float(f.dissipation.isel(t=-1).astype("f8").sum())
+        power = c.drive.F * float(p.vx.isel(t=-1))
+        assert float(f.t[-1]) == float(p.t[-1]) == 1500.0
+    # measured 1.0036 at the default dt (dt = 4, the profile moves 0.09 a step)
+    assert diss / power == pytest.approx(1.0, abs=0.01)
