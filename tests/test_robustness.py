@@ -33,6 +33,7 @@ L = 32
 F = {F}
 [run]
 t_end = {t_end}
+transient = 0.0   # probe-frame means from the first step (they start after the transient)
 {dt}
 [output]
 checkpoint_every = {every}
