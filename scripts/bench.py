@@ -1,0 +1,636 @@
+#!/usr/bin/env python
+"""All performance figures of fpd_fv in one run (docs/performance.md explains them).
+
+Figures, each a ratio measured side by side in this one process (absolute times on a
+shared machine are noisy), each a median over repeats with its spread [min, max]:
+
+1. FPD time to answer at L = 128, Phi = 0.5, F = 0.5: simulated time per wall second
+   of the default scheme (SBDF2, adaptive dt), of the same with dt_max = 1, and of the
+   explicit published scheme (dt = 0.004), all through the real run loop with its
+   output, from the same start; first the accuracy check (C_D with 8-block errors and
+   the probe trajectory over the same simulated time: 20 with ``--quick``, 600 by
+   default, ``--t-answer``), then interleaved repeats of all three from the developed
+   state; the ratios.
+2. FPD step cost at L = 64, 128, 256, 512 (Phi = 0.6) through the run loop, split into
+   profile, coupling, operator update, solve (CG iterations, AMG rebuilds), projection,
+   particles, stencils, output and Python overhead (the rest); each step divided by one
+   FFT Poisson solve (forward rfft2, eigenvalue division, inverse) at that L.
+3. RD particle-steps per second for N = 1e2 ... 1e5 at Phi = 0.7 against LAMMPS (PyPI
+   ``lammps`` with ``mpich``) on the same system: r^-36 potential (pair style lepton),
+   ``fix viscous`` friction, the probe force, the same dt, and the same neighbour
+   settings (no skin, a rebuild every step), one core each; first a check that both
+   give the same forces and the same trajectory from the same start.
+4. Peak memory (RSS) of an FPD run at L = 512 and 1024 (Phi = 0.6), each in a fresh
+   process.
+
+Run (one process, about 5 minutes with ``--quick``; the full run about 25 minutes, most
+of it figure 1's explicit run):
+
+    python scripts/bench.py [--quick] [--json bench.json] [--only 1,2,3,4]
+
+Reuses scripts/bench_fluid.py (timers) and scripts/bench_particles.py (the RD
+benchmark and its box sizes).
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import ctypes
+import json
+import math
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_fluid  # noqa: E402  (Timed: accumulate wall time of a callable)
+import bench_particles  # noqa: E402  (bench: the RD step; box_for: L holding N disks)
+
+from fpd_fv import fluid as fluid_mod  # noqa: E402
+from fpd_fv import viscous as viscous_mod  # noqa: E402
+from fpd_fv.analysis.drag import drag_coefficient  # noqa: E402
+from fpd_fv.config import Case  # noqa: E402
+from fpd_fv.methods import fpd as fpd_mod  # noqa: E402
+from fpd_fv.poisson import Projector  # noqa: E402
+from fpd_fv.simulation import Runner, _StopFlag, single_threaded_blas  # noqa: E402
+
+EXPLICIT_DT = 0.004
+
+
+def _g(x, digits=5):
+    return "n/a" if x is None else f"{x:.{digits}g}"
+
+
+def spread(xs):
+    """{"median", "min", "max", "n"} of a list of repeats."""
+    xs = [float(x) for x in xs]
+    return {"median": float(np.median(xs)), "min": min(xs), "max": max(xs), "n": len(xs)}
+
+
+def fmt(s, f="{:.3g}"):
+    """'median [min, max]'."""
+    return f"{f.format(s['median'])} [{f.format(s['min'])}, {f.format(s['max'])}]"
+
+
+def run_loop(case, outdir, instrument=None):
+    """Run (or resume/extend) ``case`` in ``outdir`` with the real run loop; return the
+    Runner (its method ``r.m`` holds the final state), the summary and the wall time."""
+    with _StopFlag() as stop:
+        r = Runner(case, outdir, None, stop)
+        if instrument is not None:
+            instrument(r)
+        w0 = time.perf_counter()
+        summary = r.run()
+        return r, summary, time.perf_counter() - w0
+
+
+def probe_series(outdir):
+    import xarray as xr
+
+    with xr.open_dataset(Path(outdir) / "probe.nc") as ds:
+        return ds["t"].values.astype(float), ds["x"].values.astype(float), ds["vx"].values
+
+
+def fpd_case(L, phi, scheme="implicit", t_end=1.0, F=0.5, **run):
+    return Case.from_dict({"method": {"name": "fpd", "scheme": scheme},
+                           "system": {"L": L, "phi": phi, "seed": 1}, "drive": {"F": F},
+                           "run": {"t_end": t_end, **run}})
+
+
+# figure 1 runs: the default scheme as shipped, the same with dt_max = 1 (the largest
+# step that keeps C_D within 2 % of the explicit scheme in the start-up transient at
+# Phi = 0.5; dt_max = 4 gives -5.7 % at t_sim = 100), the explicit published scheme
+FIG1_RUNS = (("implicit", "implicit", {}), ("implicit_dtmax1", "implicit", {"dt_max": 1.0}),
+             ("explicit", "explicit", {}))
+
+
+# -- figure 1 ----------------------------------------------------------------------
+def steady_rate(m, case, seconds, dt0):
+    """Simulated time per wall second of ``m`` over at least ``seconds`` of steps (the
+    run loop's dt rule; a fixed dt for the explicit scheme)."""
+    r = case.run
+    dt, t0, n = dt0, m.t, 0
+    w0 = time.perf_counter()
+    while n < 3 or time.perf_counter() - w0 < seconds:
+        if case.scheme == "explicit":
+            m.step(EXPLICIT_DT)
+        else:
+            h = min(r.dt_max, dt, m.max_dt(r.cfl, r.max_disp))
+            m.step(h)
+            dt = h * r.dt_growth
+        n += 1
+    return (m.t - t0) / (time.perf_counter() - w0), dt
+
+
+def fig1(t_answer, repeats, seconds, workdir, quick):
+    L, phi, F = 128, 0.5, 0.5
+    res = {"L": L, "phi": phi, "F": F, "t_sim": t_answer, "schemes": {}}
+    runners, series = {}, {}
+    for label, scheme, run in FIG1_RUNS:
+        out = Path(workdir) / f"fig1_{label}"
+        r, s, wall = run_loop(fpd_case(L, phi, scheme, t_answer, F, **run), out)
+        t, x, _ = probe_series(out)
+        d = drag_coefficient(t, x, r.m.F_eff, transient=0.3, a_probe=r.case.a_probe,
+                             stuck_travel=0.0)
+        runners[label], series[label] = r, (t, x)
+        res["schemes"][label] = {
+            "scheme": scheme, "run": run, "steps": int(s["steps"]), "wall_s_whole_run": wall,
+            "sim_time_per_wall_s_whole_run": t_answer / wall,
+            "C_D": d.C_D, "C_D_err": d.C_D_err, "summary_C_D": s["C_D"],
+            "summary_C_D_err": s["C_D_err"], "stuck": s["stuck"], "N": s["N"],
+            "travel_lattice": float(x[-1] - x[0])}
+        print(f"  fig 1 {label}: {s['steps']} steps, {wall:.1f} s wall, "
+              f"C_D = {_g(d.C_D)} +- {_g(d.C_D_err, 2)}", flush=True)
+    ex = res["schemes"]["explicit"]
+    te, xe = series["explicit"]
+    travel = max(abs(ex["travel_lattice"]), 1e-300)
+    for label, _, _ in FIG1_RUNS[:-1]:
+        im = res["schemes"][label]
+        t, x = series[label]
+        # probe trajectory against the explicit one at this run's record times
+        im["trajectory_max_dx_over_travel"] = float(np.max(np.abs(x - np.interp(t, te, xe)))
+                                                    / travel)
+        if im["C_D"] is None or ex["C_D"] is None:  # the probe has not moved yet
+            continue
+        im["C_D_rel_diff"] = (im["C_D"] - ex["C_D"]) / ex["C_D"]
+        im["C_D_rel_err_combined"] = math.hypot(im["C_D_err"], ex["C_D_err"]) / ex["C_D"]
+        im["accuracy_ok"] = abs(im["C_D_rel_diff"]) <= 0.02
+    # interleaved repeats from the developed state of each run (no output)
+    rates = {label: [] for label, _, _ in FIG1_RUNS}
+    dts = {label: r.loop["dt"] for label, r in runners.items()}
+    for _ in range(repeats):
+        for label, _, _ in FIG1_RUNS:
+            r = runners[label]
+            rate, dts[label] = steady_rate(r.m, r.case, seconds, dts[label])
+            rates[label].append(rate)
+    res["sim_time_per_wall_s"] = {k: spread(v) for k, v in rates.items()}
+    res["ratio"], res["ratio_whole_run"] = {}, {}
+    for label, _, _ in FIG1_RUNS[:-1]:
+        res["ratio"][label] = spread([a / b for a, b in zip(rates[label], rates["explicit"])])
+        res["ratio_whole_run"][label] = (res["schemes"][label]["sim_time_per_wall_s_whole_run"]
+                                         / ex["sim_time_per_wall_s_whole_run"])
+    res["dt_developed"] = {k: min(v, runners[k].case.run.dt_max) for k, v in dts.items()
+                           if k != "explicit"}
+    res["mode"] = "quick: trajectory agreement" if quick else "full: C_D with error bars"
+    return res
+
+
+# -- figure 2 ----------------------------------------------------------------------
+STENCILS = ("advection_faces_to_faces", "stress_div_faces_to_faces", "grad_center_to_faces",
+            "_residual", "_add_increment", "_store_increment")
+SPLIT = ("profile", "coupling", "operator", "solve", "projection", "particles", "stencils",
+         "output", "python")
+
+
+@contextlib.contextmanager
+def patched_kernels(table):
+    """Time the module-level kernels Fluid.step and FPD.step call (restored after)."""
+    saved = []
+    for name in STENCILS:
+        saved.append((fluid_mod, name, getattr(fluid_mod, name)))
+        setattr(fluid_mod, name, bench_fluid.Timed(table, "stencils", getattr(fluid_mod, name)))
+    saved.append((fpd_mod, "_patch_dot", fpd_mod._patch_dot))
+    fpd_mod._patch_dot = bench_fluid.Timed(table, "coupling", fpd_mod._patch_dot)
+    op = viscous_mod.ViscousOperator.update
+    saved.append((viscous_mod.ViscousOperator, "update", op))
+
+    def op_update(self, *a, **k):
+        t = time.perf_counter()
+        try:
+            return op(self, *a, **k)
+        finally:
+            table["operator"] = table.get("operator", 0.0) + time.perf_counter() - t
+
+    viscous_mod.ViscousOperator.update = op_update
+    try:
+        yield table
+    finally:
+        for obj, name, fn in saved:
+            setattr(obj, name, fn)
+
+
+def instrument_runner(table):
+    def inst(r):
+        m = r.m
+        if m.interactions is not None:
+            m.interactions.compute = bench_fluid.Timed(table, "particles", m.interactions.compute)
+        m.prof.update = bench_fluid.Timed(table, "profile", m.prof.update)
+        m.prof.spread = bench_fluid.Timed(table, "coupling", m.prof.spread)
+        m.prof.average = bench_fluid.Timed(table, "coupling", m.prof.average)
+        m.solver.solve = bench_fluid.Timed(table, "solve+operator", m.solver.solve)
+        m.fluid.proj.project = bench_fluid.Timed(table, "projection", m.fluid.proj.project)
+        r._records = bench_fluid.Timed(table, "output", r._records)
+        # checkpoints inside the loop (every checkpoint_every wall seconds) are output;
+        # the ones before and after it are not part of a step
+        ckpt, in_loop = r.checkpoint, [False]
+
+        def checkpoint():
+            if not in_loop[0]:
+                return ckpt()
+            t = time.perf_counter()
+            try:
+                return ckpt()
+            finally:
+                table["output"] = table.get("output", 0.0) + time.perf_counter() - t
+
+        r.checkpoint = checkpoint
+        timed_loop = bench_fluid.Timed(table, "loop", r._loop)
+
+        def loop():
+            # counters after the resume, at the start of the timed chunk
+            sv = r.m.solver
+            r._steps0, r._iters0 = r.m.nstep, sv.total_iters
+            r._solves0, r._builds0 = sv.n_solves, sv.n_builds
+            in_loop[0] = True
+            table.clear()  # drop what the resume itself cost (profiles rebuilt on load)
+            try:
+                return timed_loop()
+            finally:
+                in_loop[0] = False
+
+        r._loop = loop
+    return inst
+
+
+def fft_unit_ms(L, reps=30):
+    """Median milliseconds of one FFT Poisson solve (rfft2, * 1/lambda, irfft2)."""
+    proj = Projector(L)
+    rhs = np.random.default_rng(0).standard_normal((L, L))
+    rhs -= rhs.mean()
+    proj.solve_poisson(rhs)
+    ts = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        proj.solve_poisson(rhs)
+        ts.append(time.perf_counter() - t)
+    return 1e3 * float(np.median(ts))
+
+
+def fig2_L(L, phi, t_warm, steps, repeats, workdir):
+    out = Path(workdir) / f"fig2_L{L}"
+    r, _, _ = run_loop(fpd_case(L, phi, "implicit", t_warm), out)
+    dt = r.loop["dt"]
+    t_end, rows = t_warm, []
+    for _ in range(repeats):
+        fft_before = fft_unit_ms(L)
+        table = {}
+        t_end += steps * dt
+        with patched_kernels(table):
+            r, _, _ = run_loop(fpd_case(L, phi, "implicit", t_end), out, instrument_runner(table))
+        fft = 0.5 * (fft_before + fft_unit_ms(L))
+        m, sv = r.m, r.m.solver
+        n = max(int(m.nstep - r._steps0), 1)
+        ms = {k: 1e3 * v / n for k, v in table.items()}
+        ms["solve"] = ms.pop("solve+operator", 0.0) - ms.get("operator", 0.0)
+        loop = ms.pop("loop")
+        ms["python"] = loop - sum(ms.get(k, 0.0) for k in SPLIT if k != "python")
+        rows.append({"steps": n, "step_ms": loop, "split_ms": ms, "fft_ms": fft,
+                     "step_over_fft": loop / fft, "dt": r.loop["dt"],
+                     "cg_iters": (sv.total_iters - r._iters0) / max(sv.n_solves - r._solves0, 1),
+                     "rebuilds": int(sv.n_builds - r._builds0), "kinds": dict(r.kinds)})
+        dt = r.loop["dt"]
+    res = {"L": L, "phi": phi, "N": int(r.m.N), "repeats": rows,
+           "step_ms": spread([x["step_ms"] for x in rows]),
+           "fft_ms": spread([x["fft_ms"] for x in rows]),
+           "step_over_fft": spread([x["step_over_fft"] for x in rows]),
+           "cg_iters": spread([x["cg_iters"] for x in rows]),
+           "rebuilds": sum(x["rebuilds"] for x in rows), "steps": sum(x["steps"] for x in rows),
+           "split_ms": {k: spread([x["split_ms"].get(k, 0.0) for x in rows]) for k in SPLIT}}
+    res["python_share"] = spread([x["split_ms"]["python"] / x["step_ms"] for x in rows])
+    return res
+
+
+def fig2(Ls, phi, t_warm, steps, repeats, workdir):
+    res = []
+    for L in Ls:
+        res.append(fig2_L(L, phi, t_warm, steps, repeats, workdir))
+        x = res[-1]
+        print(f"  fig 2 L = {L}: {fmt(x['step_ms'])} ms/step, {fmt(x['step_over_fft'])} FFTs",
+              flush=True)
+    return res
+
+
+# -- figure 3 ----------------------------------------------------------------------
+def load_lammps():
+    """The lammps module, or the reason it cannot run.  The PyPI wheel links
+    libmpi.so.12, which the PyPI ``mpich`` wheel puts in <prefix>/lib, off the
+    default library path: load it first, globally."""
+    lib = Path(sys.prefix) / "lib" / "libmpi.so.12"
+    try:
+        if lib.exists():
+            ctypes.CDLL(str(lib), mode=ctypes.RTLD_GLOBAL)
+        import lammps
+        lammps.lammps(cmdargs=["-screen", "none", "-log", "none", "-nocite"]).close()
+        return lammps
+    except Exception as exc:  # noqa: BLE001 - any failure is reported, not raised
+        return f"{type(exc).__name__}: {exc}"
+
+
+class LammpsRD:
+    """The RD system of ``m`` (fpd_fv.methods.rd.RD) in LAMMPS, units lj, 2d.
+
+    fpd_fv's equation  M_s dV/dt = -zeta_s V + r_s F^p + r_0 F e_x  (r = Omega'/Omega)
+    divided by r_s is Newton's law with mass M_s/r_s, friction zeta_s/r_s
+    (``fix viscous``) and the bare pair force and probe force F (``fix addforce``).
+    Positions are wrapped by LAMMPS; ``positions()`` unwraps them with image flags.
+    ``skin = 0`` and ``every 1 check no``: a neighbour list rebuilt every step from
+    bins, as fpd_fv's cell list (the same neighbour settings).
+    """
+
+    def __init__(self, lammps, m, eps, cutoff, dt, skin=0.0, pair="lepton"):
+        sp, L = m._sp, float(m.L)
+        radii = {0: None, 1: None}
+        for s in (0, 1):
+            sel = m.radius[sp == s]
+            radii[s] = float(sel[0]) if sel.size else float(m.radius[0])
+        lmp = lammps.lammps(cmdargs=["-screen", "none", "-log", "none", "-nocite"])
+        self.lmp, self.N, self.L = lmp, m.N, L
+        eps, cutoff, dt, skin = float(eps), float(cutoff), float(dt), float(skin)
+        rc = {(i, j): cutoff * (radii[i] + radii[j]) for i in (0, 1) for j in (0, 1)}
+        cmds = ["units lj", "dimension 2", "boundary p p p", "atom_style atomic",
+                "atom_modify map array", f"region box block 0 {L!r} 0 {L!r} -0.5 0.5",
+                "create_box 2 box"]
+        lmp.commands_list(cmds)
+        x = np.zeros((m.N, 3))
+        x[:, :2] = np.mod(m.pos, L)
+        lmp.create_atoms(m.N, list(range(1, m.N + 1)), [int(s) + 1 for s in sp],
+                         x.ravel().tolist())
+        ratio, mass, zeta = (m._ratio.tolist(), m._mass.tolist(), m._zeta.tolist())
+        cmds = [f"mass {s + 1} {mass[s] / ratio[s]!r}" for s in (0, 1)]
+        if pair == "lepton":
+            cmds.append(f"pair_style lepton {max(rc.values())!r}")
+            for (i, j), c in rc.items():
+                if i <= j:
+                    sig = radii[i] + radii[j]
+                    cmds.append(f'pair_coeff {i + 1} {j + 1} "{eps!r}*({sig!r}/r)^36" {c!r}')
+        else:
+            raise ValueError(pair)
+        g0 = zeta[0] / ratio[0]
+        cmds += [f"neighbor {skin!r} bin",
+                 "neigh_modify every 1 delay 0 check " + ("no" if skin == 0 else "yes"),
+                 "velocity all set 0.0 0.0 0.0",
+                 "fix nve all nve",
+                 f"fix fric all viscous {g0!r} scale 2 {(zeta[1] / ratio[1]) / g0!r}",
+                 "group probe id 1",
+                 f"fix pull probe addforce {float(m.F)!r} 0.0 0.0",
+                 "fix 2d all enforce2d", f"timestep {dt!r}", "thermo 0",
+                 "run 0 post no"]
+        lmp.commands_list(cmds)
+
+    def forces(self):
+        return np.ctypeslib.as_array(self.lmp.gather_atoms("f", 1, 3)).reshape(-1, 3)[:, :2].copy()
+
+    def positions(self):
+        x = np.ctypeslib.as_array(self.lmp.gather_atoms("x", 1, 3)).reshape(-1, 3)[:, :2]
+        im = np.ctypeslib.as_array(self.lmp.gather_atoms("image", 0, 3)).reshape(-1, 3)[:, :2]
+        return x + self.L * im
+
+    def run(self, n, pre=True):
+        t = time.perf_counter()
+        self.lmp.command(f"run {int(n)} pre {'yes' if pre else 'no'} post no")
+        return time.perf_counter() - t
+
+    def close(self):
+        self.lmp.close()
+
+
+def rd_method(N, dt):
+    """The RD method of bench_particles' box for N (same case, same start)."""
+    from fpd_fv.methods.rd import RD
+    from fpd_fv.simulation import initial_state, interactions_for
+
+    L = bench_particles.box_for(N)
+    case = Case.from_dict({"method": "rd", "system": {"L": L, "phi": bench_particles.PHI},
+                           "run": {"t_end": 1e9}})
+    pos, radius, _ = initial_state(case)
+    return case, RD(case, pos, radius, interactions_for(case, radius))
+
+
+def fig3_check(lammps, N, dt, steps):
+    """Same forces at the start and the same trajectory over ``steps`` steps."""
+    case, m = rd_method(N, dt)
+    p = case.potential
+    lm = LammpsRD(lammps, m, p.epsilon, p.cutoff, dt)
+    f_ref = m._fpart.copy()
+    f_ref[0, 0] += m.F  # the probe force, as fix addforce adds it (bare, see LammpsRD)
+    f_l = lm.forces()
+    f_rel = float(np.max(np.abs(f_l - f_ref)) / np.max(np.abs(f_ref)))
+    x0 = m.pos.copy()
+    for _ in range(steps):
+        m.step(dt)
+    lm.run(steps)
+    xl = lm.positions()
+    lm.close()
+    # the integrators differ at O(dt^2) (exponential Verlet against velocity Verlet with
+    # fix viscous at the half-step velocity): fpd_fv at dt/2 gives the scale
+    _, m2 = rd_method(N, dt)
+    for _ in range(2 * steps):
+        m2.step(dt / 2)
+    lm2 = LammpsRD(lammps, m2.__class__(case, x0, m2.radius, m2.interactions), p.epsilon,
+                   p.cutoff, dt / 2)
+    lm2.run(2 * steps)
+    dx_l2 = float(np.max(np.linalg.norm(lm2.positions() - m2.pos, axis=1)))
+    lm2.close()
+    disp = float(np.sqrt(np.mean(np.sum((m.pos - x0) ** 2, axis=1))))
+    dx = float(np.max(np.linalg.norm(xl - m.pos, axis=1)))
+    dx_half = float(np.max(np.linalg.norm(m2.pos - m.pos, axis=1)))
+    return {"N": int(m.N), "L": int(m.L), "dt": dt, "steps": steps, "t": dt * steps,
+            "force_max_rel_diff": f_rel, "rms_displacement": disp,
+            "probe_displacement": float(m.pos[0, 0] - x0[0, 0]),
+            "max_dx_lammps": dx, "max_dx_fpd_fv_dt_half": dx_half,
+            "max_dx_lammps_at_dt_half": dx_l2}
+
+
+def fig3(lammps, Ns, dt, seconds, repeats):
+    rows = []
+    for N in Ns:
+        case, m = rd_method(N, dt)
+        lm = LammpsRD(lammps, m, case.potential.epsilon, case.potential.cutoff, dt) \
+            if not isinstance(lammps, str) else None
+        ours, theirs = [], []
+        n_l = None
+        if lm is not None:
+            w = lm.run(5)  # set up, first neighbour list
+            n_l = max(5, int(seconds / max(w / 5, 1e-7)))
+        for _ in range(repeats):
+            b = bench_particles.bench(N, dt, seconds)
+            ours.append(b["particle_steps_per_s"])
+            if lm is not None:
+                w = lm.run(n_l, pre=False)
+                theirs.append(m.N * n_l / w)
+                n_l = max(5, int(n_l * seconds / w))
+        row = {"N": int(m.N), "L": int(m.L), "fpd_fv": spread(ours)}
+        if lm is not None:
+            lm.close()
+            row["lammps"] = spread(theirs)
+            row["ratio"] = spread([a / b for a, b in zip(ours, theirs)])
+        rows.append(row)
+        print(f"  fig 3 N = {row['N']}: fpd_fv {fmt(row['fpd_fv'])}"
+              + (f", LAMMPS {fmt(row['lammps'])}, ratio {fmt(row['ratio'])}" if lm else ""),
+              flush=True)
+    N = np.array([r["N"] for r in rows], float)
+    T = np.array([1.0 / r["fpd_fv"]["median"] * r["N"] for r in rows])
+    big = N >= 1000
+    out = {"rows": rows, "dt": dt, "phi": bench_particles.PHI,
+           "exponent_N_ge_1000": float(np.polyfit(np.log(N[big]), np.log(T[big]), 1)[0])
+           if big.sum() >= 2 else None}
+    if lm is not None:
+        TL = np.array([1.0 / r["lammps"]["median"] * r["N"] for r in rows])
+        out["lammps_exponent_N_ge_1000"] = float(np.polyfit(np.log(N[big]), np.log(TL[big]), 1)[0]) \
+            if big.sum() >= 2 else None
+    return out
+
+
+# -- figure 4 ----------------------------------------------------------------------
+def memory_worker(L, phi, outdir):
+    """In a fresh process: RSS after imports, then peak RSS of a short FPD run."""
+    base = _vm_kib("VmHWM")
+    case = fpd_case(L, phi, "implicit", t_end=0.2)  # dt_init 0.05: four steps
+    with single_threaded_blas():
+        r, s, wall = run_loop(case, outdir)
+    print(json.dumps({"L": L, "phi": phi, "N": s["N"], "steps": s["steps"],
+                      "rss_after_imports_MiB": base / 1024,
+                      "peak_rss_MiB": _vm_kib("VmHWM") / 1024, "wall_s": wall}))
+
+
+def _vm_kib(key):
+    """VmHWM (peak RSS) or VmRSS of this process [KiB] from /proc (Linux).  Not
+    getrusage's ru_maxrss, which keeps the parent's peak across fork + exec."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith(key + ":"):
+                    return float(line.split()[1])
+    except OSError:
+        pass
+    return float(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+
+
+def fig4(Ls, phi, workdir):
+    rows = []
+    for L in Ls:
+        cmd = [sys.executable, __file__, "--memory-worker", str(L), "--phi", str(phi),
+               "--workdir", str(Path(workdir) / f"fig4_L{L}")]
+        p = subprocess.run(cmd, capture_output=True, text=True, check=True)
+        rows.append(json.loads(p.stdout.strip().splitlines()[-1]))
+        print(f"  fig 4 L = {L}: peak RSS {rows[-1]['peak_rss_MiB']:.0f} MiB", flush=True)
+    return rows
+
+
+# -- report ------------------------------------------------------------------------
+def print_report(R):
+    if "fig1" in R:
+        f = R["fig1"]
+        print(f"\n1. FPD time to answer, L = {f['L']}, Phi = {f['phi']}, F = {f['F']}, "
+              f"t_sim = {f['t_sim']:g} ({f['mode']})")
+        for k, s in f["schemes"].items():
+            print(f"   {k:16s} steps {s['steps']:7d}  C_D = {_g(s['C_D'])} +- {_g(s['C_D_err'], 2)}"
+                  + (f" ({100 * s['C_D_rel_diff']:+.2f} % of explicit, combined error "
+                     f"{100 * s['C_D_rel_err_combined']:.2f} %)" if "C_D_rel_diff" in s else "")
+                  + (f" trajectory max |dx|/travel {s['trajectory_max_dx_over_travel']:.2e}"
+                     if "trajectory_max_dx_over_travel" in s else ""))
+            print(f"   {'':16s} t/s whole run {s['sim_time_per_wall_s_whole_run']:.3g}, "
+                  f"developed {fmt(f['sim_time_per_wall_s'][k])}"
+                  + (f"; ratio to explicit {fmt(f['ratio'][k])}, whole run "
+                     f"{f['ratio_whole_run'][k]:.3g}" if k in f["ratio"] else ""))
+    if "fig2" in R:
+        print("\n2. FPD step at Phi = 0.6, ms per step (median [min, max] over repeats)")
+        print(f"{'L':>5} {'N':>5} {'ms/step':>20} " + " ".join(f"{k:>9}" for k in SPLIT)
+              + f" {'CG its':>7} {'rebuilds':>8} {'FFT ms':>8} {'step/FFT':>18} {'python':>7}")
+        for x in R["fig2"]:
+            s = x["split_ms"]
+            print(f"{x['L']:>5} {x['N']:>5} {fmt(x['step_ms']):>20} "
+                  + " ".join(f"{s[k]['median']:>9.3f}" for k in SPLIT)
+                  + f" {x['cg_iters']['median']:>7.1f} {x['rebuilds']:>3d}/{x['steps']:<4d}"
+                  f" {x['fft_ms']['median']:>8.3f} {fmt(x['step_over_fft']):>18}"
+                  f" {100 * x['python_share']['median']:>6.1f}%")
+    if "fig3" in R:
+        f = R["fig3"]
+        c = f.get("check")
+        print(f"\n3. RD particle-steps per second, Phi = {f['phi']}, dt = {f['dt']}, one core each")
+        if isinstance(f.get("lammps"), str):
+            print(f"   LAMMPS not run: {f['lammps']}")
+        if c:
+            print(f"   check (N = {c['N']}, {c['steps']} steps): forces max rel diff "
+                  f"{c['force_max_rel_diff']:.1e}; positions max |dx| LAMMPS {c['max_dx_lammps']:.2e}"
+                  f" (at dt/2: {c['max_dx_lammps_at_dt_half']:.2e}), fpd_fv dt against dt/2 "
+                  f"{c['max_dx_fpd_fv_dt_half']:.2e} (rms displacement "
+                  f"{c['rms_displacement']:.3g}, probe {c['probe_displacement']:.3g})")
+        print(f"{'N':>7} {'L':>5} {'fpd_fv':>32} {'LAMMPS':>32} {'ratio':>22}")
+        for r in f["rows"]:
+            print(f"{r['N']:>7} {r['L']:>5} {fmt(r['fpd_fv']):>32} "
+                  + (f"{fmt(r['lammps']):>32} {fmt(r['ratio']):>22}" if "lammps" in r else ""))
+        print(f"   time per step ~ N^b for N >= 1000: fpd_fv b = {f['exponent_N_ge_1000']:.3f}"
+              + (f", LAMMPS b = {f['lammps_exponent_N_ge_1000']:.3f}"
+                 if f.get("lammps_exponent_N_ge_1000") is not None else ""))
+    if "fig4" in R:
+        print("\n4. Peak RSS of an FPD run (fresh process, Phi = 0.6)")
+        for x in R["fig4"]:
+            print(f"   L = {x['L']:5d} N = {x['N']:5d}: peak {x['peak_rss_MiB']:.0f} MiB "
+                  f"(after imports {x['rss_after_imports_MiB']:.0f} MiB)")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="shorter runs, fewer repeats")
+    ap.add_argument("--json", default="bench.json", help="results file (default bench.json)")
+    ap.add_argument("--only", default="1,2,3,4", help="figures to run, e.g. 1,3")
+    ap.add_argument("--repeats", type=int, default=None, help="repeats per figure (3 / 5)")
+    ap.add_argument("--t-answer", type=float, default=None,
+                    help="simulated time of figure 1 (quick 20, full 600)")
+    ap.add_argument("--workdir", default=None, help="where run outputs go (a temp dir)")
+    ap.add_argument("--memory-worker", type=int, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--phi", type=float, default=0.6, help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.memory_worker is not None:
+        return memory_worker(a.memory_worker, a.phi, a.workdir)
+    only = {int(x) for x in a.only.split(",")}
+    reps = a.repeats or (3 if a.quick else 5)
+    tmp = tempfile.TemporaryDirectory(prefix="fpd_bench_") if a.workdir is None else None
+    work = Path(a.workdir or tmp.name)
+    R = {"quick": a.quick, "repeats": reps, "threads": {"numba": _numba_threads(),
+                                                        "blas": 1, "fft_workers": 1}}
+    with single_threaded_blas():
+        if 1 in only:
+            t_ans = a.t_answer or (20.0 if a.quick else 600.0)
+            R["fig1"] = fig1(t_ans, reps, 1.0 if a.quick else 3.0, work, a.quick)
+        if 2 in only:
+            Ls = [64, 128, 256, 512]
+            R["fig2"] = fig2(Ls, 0.6, 20.0 if a.quick else 100.0, 20 if a.quick else 60,
+                             reps, work)
+        if 3 in only:
+            lammps = load_lammps()
+            Ns = [100, 1000, 10000] + ([] if a.quick else [100000])
+            if not a.quick:
+                Ns = [100, 300, 1000, 3000, 10000, 30000, 100000]
+            f3 = {}
+            if not isinstance(lammps, str):
+                f3["check"] = fig3_check(lammps, 1000, 0.1, 200)
+            f3.update(fig3(lammps, Ns, 0.1, 0.5 if a.quick else 2.0, reps))
+            if isinstance(lammps, str):
+                f3["lammps"] = lammps
+            R["fig3"] = f3
+    if 4 in only:
+        R["fig4"] = fig4([512, 1024], 0.6, work)
+    print_report(R)
+    with open(a.json, "w", encoding="utf-8") as f:
+        json.dump(R, f, indent=2, default=float)
+    print(f"\nwrote {a.json}")
+    if tmp is not None:
+        tmp.cleanup()
+    return R
+
+
+def _numba_threads():
+    import numba
+
+    return {"num_threads": numba.get_num_threads(), "layer": numba.config.THREADING_LAYER}
+
+
+if __name__ == "__main__":
+    main()
