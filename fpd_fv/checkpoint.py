@@ -40,7 +40,8 @@ def fingerprint(case) -> str:
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def _fsync_dir(path: Path):
+def fsync_dir(path: Path):
+    """fsync a directory so that a rename in it is durable (best effort)."""
     try:
         fd = os.open(path, os.O_RDONLY)
     except OSError:
@@ -81,7 +82,7 @@ def save(outdir, state: dict, case, step: int, t: float) -> Path:
             shutil.copyfile(cur, link)
         os.replace(link, outdir / PREV)
     os.replace(tmp, cur)
-    _fsync_dir(outdir)
+    fsync_dir(outdir)
     return cur
 
 

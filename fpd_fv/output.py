@@ -63,6 +63,7 @@ import netCDF4
 import numpy as np
 
 from . import __version__
+from .checkpoint import fsync_dir
 
 __all__ = ["RunOutput", "ProbeFrameMeans", "FILES", "CONVENTIONS", "REFERENCES",
            "default_bins", "minimum_image"]
@@ -283,23 +284,10 @@ class _Records:
             except OSError:
                 pass
             raise
-        _fsync_dir(self.path.parent)
+        fsync_dir(self.path.parent)
 
     def close(self):
         self.sync()
-
-
-def _fsync_dir(path: Path):
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 def _stamp() -> str:
