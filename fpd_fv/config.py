@@ -66,6 +66,8 @@ SOLVER_KINDS = ("auto", "amg", "jacobi")
 #: The published explicit FPD step (SPEC §3) and its fraction of the diffusion limit.
 EXPLICIT_DT = 0.004
 EXPLICIT_DT_SAFETY = 0.8
+#: default [run] dt_max of FPD with host particles (phi > 0); 4.0 for the lone probe
+DENSE_FPD_DT_MAX = 1.0
 
 
 class CaseError(Exception):
@@ -569,6 +571,12 @@ def _build(d: Mapping[str, Any], case_dir: Path | None, source: str) -> Case:
                        f"must be an integer > 2*({a_name} + 4*xi) = "
                        f"2*({_num(a_probe)} + 4*{_num(fluid['xi'])}) = {_num(need)} "
                        f"so that the probe and its interface fit in the box")
+    if (method == "fpd" and sysv["phi"] > 0 and "dt_max" not in (d.get("run") or {})):
+        # with host particles the default step is smaller: at L = 64, phi = 0.5 the
+        # steady C_D was 153 +- 6.5 with dt_max = 4 and 192 +- 15 with dt_max = 1, and
+        # over the start-up at L = 128 dt_max = 4 was 5.7 % off the explicit scheme,
+        # dt_max = 1 0.6 % (the lone probe is accurate at 4: 0.29 % off explicit)
+        run["dt_max"] = DENSE_FPD_DT_MAX
     if run["dt_init"] > run["dt_max"]:
         raise chk.fail(f"[run] dt_init = {_show(run['dt_init'])}: ",
                        f"must be <= dt_max (= {_num(run['dt_max'])})")
