@@ -42,3 +42,31 @@ def test_smoke_dense_run_moves_probe_and_writes_summary(tmp_path, method, phi):
     with xr.open_dataset(d / "output" / "probe.nc") as p:
         moved = np.hypot(p.x[-1] - p.x[0], p.y[-1] - p.y[0])
     assert float(moved) > 0.01
+
+
+def _dense_start_up(dt_max, T=300.0):
+    c = Case.from_dict({"method": "fpd", "system": {"L": 64, "phi": 0.5},
+                        "run": {"dt_max": dt_max}})
+    pos, radius, _ = initial_state(c)
+    m = FPD(c, pos, radius, interactions_for(c, radius))
+    x0 = m.pos[0].copy()
+    dt = c.run.dt_init
+    while m.t < T - 1e-9:
+        dt = min(c.run.dt_max, dt, m.max_dt(c.run.cfl, c.run.max_disp))
+        h = min(dt, T - m.t)
+        m.step(h)
+        dt = h * c.run.dt_growth
+    return m.pos.copy(), np.hypot(*(m.pos[0] - x0))
+
+
+def test_dense_fpd_converges_in_dt_and_the_default_is_accurate():
+    # the start-up of a dense suspension (collisions, relaxing overlaps) against a run
+    # at dt_max = 0.25: measured probe errors 2.8e-3 (0.5) and 9.4e-3 (1.0), order ~1.7,
+    # and 0.046 at dt_max = 4 (4.6 % of the travel: why dense FPD defaults to 1)
+    ref, travel = _dense_start_up(0.25)
+    assert travel > 0.5
+    e = {d: np.abs(_dense_start_up(d)[0] - ref).max() for d in (0.5, 1.0)}
+    assert e[1.0] / e[0.5] > 2.5  # converging at about second order
+    default = Case.from_dict({"method": "fpd", "system": {"phi": 0.5}}).run.dt_max
+    assert default == 1.0
+    assert e[1.0] < 0.02 * travel
