@@ -102,10 +102,11 @@ def fpd_case(L, phi, scheme="implicit", t_end=1.0, F=0.5, **run):
                            "run": {"t_end": t_end, **run}})
 
 
-# figure 1 runs: the default scheme as shipped, the same with dt_max = 1 (the largest
-# step that keeps C_D within 2 % of the explicit scheme in the start-up transient at
-# Phi = 0.5; dt_max = 4 gives -5.7 % at t_sim = 100), the explicit published scheme
-FIG1_RUNS = (("implicit", "implicit", {}), ("implicit_dtmax1", "implicit", {"dt_max": 1.0}),
+# figure 1 runs: the default scheme as shipped (with hosts: dt_max = 1, the largest
+# step that kept C_D within 2 % of the explicit scheme in the start-up transient at
+# Phi = 0.5), the same with the lone-probe dt_max = 4 (-5.7 % at t_sim = 100), and the
+# explicit published scheme
+FIG1_RUNS = (("implicit", "implicit", {}), ("implicit_dtmax4", "implicit", {"dt_max": 4.0}),
              ("explicit", "explicit", {}))
 
 
