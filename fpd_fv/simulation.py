@@ -1,6 +1,10 @@
-"""Run loop: clock, adaptive time step, probe record, summary.
+"""Run loop: start or resume, adaptive time step, output, checkpoints, summary.
 
-The loop drives any registered method (:mod:`fpd_fv.methods`) the same way.  Time
+The loop (:class:`Runner`) drives any registered method (:mod:`fpd_fv.methods`) the
+same way; it writes the CF files of :mod:`fpd_fv.output` on schedules in simulated
+time, checkpoints (:mod:`fpd_fv.checkpoint`) every ``checkpoint_every`` wall seconds
+and on SIGINT/SIGTERM, stops on non-finite or runaway values (:class:`BlowUp`), and
+computes the summary from ``probe.nc``.  Time
 step policy (logged): a fixed ``[run] dt`` if given (the explicit scheme defaults to
 the published 0.004); otherwise adaptive,
 
