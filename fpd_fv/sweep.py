@@ -92,7 +92,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from .config import CASE_FILE, Case, CaseError
 
@@ -1121,6 +1121,22 @@ def study_arguments(parser: argparse.ArgumentParser, default_out: str) -> None:
     parser.add_argument("--docs", type=Path, default=None, metavar="DIR",
                         help="also write a small PNG of the figure into DIR "
                              "(docs/figures for docs/results.md)")
+
+
+def travel_t_end(travel, L, F, ratio, t_min=0.0, t_max=math.inf, a_probe=8.96, xi=1.0,
+                 digits=-2):
+    """t_end [tau] for a probe travel of ``travel`` box lengths at a guessed drag.
+
+    V = F_eff / (C_D^(1)(L) * ratio), with F_eff = (Omega'/Omega) F from the probe's
+    shape factors and C_D^(1) from the calibration table; rounded to ``digits`` and
+    clamped to [t_min, t_max].  Only used to size study runs.
+    """
+    from .calibration import friction
+    from .profile import shape_factors
+
+    om, om2 = shape_factors(a_probe, xi)
+    V = om2 / om * F / (friction(L, a_probe, xi)[0] * float(ratio))
+    return float(min(t_max, max(t_min, round(travel * L / V, digits))))
 
 
 def study_out(args, default_out: str) -> Path:

@@ -19,11 +19,9 @@ machines are noisy; the ratios are measured side by side.  Run:
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import time
 
-import numpy as np
 
 from fpd_fv.config import Case
 from fpd_fv.methods.fpd import FPD

@@ -21,17 +21,14 @@ sweep in RESULTS/sweep/ (RESULTS: --out, default results/fig2_drag_vs_phi[-quick
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import shutil
 import sys
 
 import numpy as np
 
-from fpd_fv.calibration import friction
 from fpd_fv.cli import write_json_atomic
 from fpd_fv.fit import divergence_law, fit_rows, format_fit
-from fpd_fv.sweep import run_study_sweep, study_arguments, study_out, write_sweep
+from fpd_fv.sweep import run_study_sweep, study_arguments, study_out, write_sweep, travel_t_end
 
 NAME = "fig2_drag_vs_phi"
 
@@ -48,10 +45,7 @@ RD_PHI_MIN = 0.5
 
 def run_length(method, L, phi, travel, t_min, t_max):
     """t_end for a probe travel of ``travel`` box lengths at the guessed drag."""
-    C1 = friction(L, 8.96)[0]
-    ratio = divergence_law(phi, *GUESS[method])
-    V = 0.89 * F / (C1 * float(ratio))
-    return float(min(t_max, max(t_min, round(travel * L / V, -2))))
+    return travel_t_end(travel, L, F, divergence_law(phi, *GUESS[method]), t_min, t_max)
 
 
 def main(argv=None):

@@ -27,8 +27,7 @@ import sys
 
 import numpy as np
 
-from fpd_fv.calibration import friction
-from fpd_fv.sweep import run_study_sweep, study_arguments, study_out, write_sweep
+from fpd_fv.sweep import run_study_sweep, study_arguments, study_out, write_sweep, travel_t_end
 
 NAME = "fig3_force_thinning"
 
@@ -43,8 +42,7 @@ RATIO_GUESS = {"fpd": 36.0, "rd": 3.0}
 
 def run_length(method, L, F, travel, t_min, t_max):
     """t_end for ``travel`` box lengths at the guessed drag (thinning ignored)."""
-    V = 0.89 * F / (friction(L, 8.96)[0] * RATIO_GUESS[method])
-    return float(min(t_max, max(t_min, round(travel * L / V, -2))))
+    return travel_t_end(travel, L, F, RATIO_GUESS[method], t_min, t_max)
 
 
 def main(argv=None):

@@ -27,8 +27,7 @@ import sys
 
 import numpy as np
 
-from fpd_fv.calibration import friction
-from fpd_fv.sweep import load_sweep, run_study_sweep, study_arguments, study_out, write_sweep
+from fpd_fv.sweep import load_sweep, run_study_sweep, study_arguments, study_out, write_sweep, travel_t_end
 
 NAME = "fig4_maps"
 
@@ -41,8 +40,7 @@ FULL = {"L": 128, "F": 0.5}
 
 
 def full_t_end(method, L, F):
-    V = 0.89 * F / (friction(L, 8.96)[0] * {"fpd": 36.0, "rd": 3.0}[method])
-    return float(round(5 * L / V, -3))
+    return travel_t_end(5, L, F, {"fpd": 36.0, "rd": 3.0}[method], digits=-3)
 
 
 def main(argv=None):

@@ -27,9 +27,8 @@ import sys
 
 import numpy as np
 
-from fpd_fv.calibration import friction
 from fpd_fv.fit import divergence_law
-from fpd_fv.sweep import load_sweep, run_study_sweep, study_arguments, study_out, write_sweep
+from fpd_fv.sweep import load_sweep, run_study_sweep, study_arguments, study_out, write_sweep, travel_t_end
 
 NAME = "fig5_velocity_forces"
 
@@ -42,8 +41,7 @@ GUESS = {"fpd": (0.78, 2.0), "rd": (0.78, 0.6)}  # only to size the runs
 
 
 def run_length(method, phi, travel, t_min, t_max):
-    V = 0.89 * F / (friction(L, 8.96)[0] * float(divergence_law(phi, *GUESS[method])))
-    return float(min(t_max, max(t_min, round(travel * L / V, -2))))
+    return travel_t_end(travel, L, F, divergence_law(phi, *GUESS[method]), t_min, t_max)
 
 
 def main(argv=None):
