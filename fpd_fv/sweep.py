@@ -720,6 +720,15 @@ def _collect_quietly(sweep, log):
         log(f"collect failed: {type(exc).__name__}: {exc}")
 
 
+def point_cost(p: Point) -> float:
+    """A rough relative cost of a point, only to order the tasks: simulated time
+    times grid cells (FPD) or times a nominal per-particle cost (RD)."""
+    c = p.case
+    L = float(c.system.L)
+    per_tau = L * L if c.method == "fpd" else 0.05 * L * L
+    return float(c.run.t_end) * per_tau
+
+
 def _start_client(client, scheduler, n_workers, log):
     from distributed import Client, LocalCluster
 
@@ -757,9 +766,11 @@ def _run_on_dask(sweep, todo, res, log, client, scheduler, n_workers, status_eve
         log(f"workers ready after {time.perf_counter() - t0:.1f} s")
 
         futures = {}
-        for p in todo:
+        # longest first (LPT): the long near-jamming points do not start last and
+        # set the makespan; dask runs higher priorities first
+        for p in sorted(todo, key=point_cost, reverse=True):
             f = client.submit(run_point, str(p.dir(sweep.dir)), key=f"fpd_fv-point-{p.name}",
-                              pure=False, retries=0)
+                              pure=False, retries=0, priority=int(point_cost(p)))
             futures[f] = p.name
         start = time.perf_counter()
         pending = set(futures)
@@ -1104,9 +1115,11 @@ def write_sweep(sweep_dir, base: dict, grid=None, points=None, dims=None,
     return path
 
 
-def study_arguments(parser: argparse.ArgumentParser, default_out: str) -> None:
+def study_arguments(parser: argparse.ArgumentParser, default_out: str,
+                    sizes: bool = False) -> None:
     """The options every study script shares: --quick, --out, --workers,
-    --scheduler, --plot-only, --docs."""
+    --scheduler, --plot-only, --docs; and --L where the script has a list of box
+    sizes (``sizes``; see :func:`only_sizes`)."""
     parser.add_argument("--quick", action="store_true",
                         help="the quick mode (minutes): fewer, shorter runs")
     parser.add_argument("--out", type=Path, default=None,
@@ -1121,6 +1134,24 @@ def study_arguments(parser: argparse.ArgumentParser, default_out: str) -> None:
     parser.add_argument("--docs", type=Path, default=None, metavar="DIR",
                         help="also write a small PNG of the figure into DIR "
                              "(docs/figures for docs/results.md)")
+    if sizes:
+        parser.add_argument("--L", type=int, nargs="+", default=None, metavar="L",
+                            help="run only these box sizes of the mode's list (the "
+                                 "others are left as they are; rerun without --L to add "
+                                 "them)")
+
+
+def only_sizes(sizes: list[int], args) -> list[int]:
+    """The mode's box sizes ``sizes`` restricted to ``args.L`` (all when it is None);
+    a size that is not in the mode's list is an error (exit status 2)."""
+    if not getattr(args, "L", None):
+        return list(sizes)
+    bad = sorted(set(args.L) - set(sizes))
+    if bad:
+        print(f"error: --L {' '.join(map(str, bad))}: not in this mode's box sizes "
+              f"{sizes}", file=sys.stderr)
+        raise SystemExit(2)
+    return [L for L in sizes if L in args.L]
 
 
 def travel_t_end(travel, L, F, ratio, t_min=0.0, t_max=math.inf, a_probe=8.96, xi=1.0,

@@ -25,7 +25,7 @@ import sys
 import numpy as np
 
 from fpd_fv.calibration import fit_hydrodynamic_radius, hasimoto_drag
-from fpd_fv.sweep import run_study_sweep, study_arguments, study_out, write_sweep
+from fpd_fv.sweep import only_sizes, run_study_sweep, study_arguments, study_out, write_sweep
 
 NAME = "fig1_single_particle"
 
@@ -43,10 +43,10 @@ def t_end(L):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    study_arguments(ap, f"results/{NAME}")
+    study_arguments(ap, f"results/{NAME}", sizes=True)
     args = ap.parse_args(argv)
     out = study_out(args, f"results/{NAME}")
-    Ls = L_QUICK if args.quick else L_FULL
+    Ls = only_sizes(L_QUICK if args.quick else L_FULL, args)
 
     # ------------------------------------------------------------ the sweep
     base = {"method": {"name": "fpd"}, "system": {"phi": 0.0}, "drive": {"F": F_STOKES},

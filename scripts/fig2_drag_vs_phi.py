@@ -28,7 +28,8 @@ import numpy as np
 
 from fpd_fv.cli import write_json_atomic
 from fpd_fv.fit import divergence_law, fit_rows, format_fit
-from fpd_fv.sweep import run_study_sweep, study_arguments, study_out, write_sweep, travel_t_end
+from fpd_fv.sweep import (only_sizes, run_study_sweep, study_arguments, study_out,
+                          travel_t_end, write_sweep)
 
 NAME = "fig2_drag_vs_phi"
 
@@ -50,13 +51,14 @@ def run_length(method, L, phi, travel, t_min, t_max):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    study_arguments(ap, f"results/{NAME}")
+    study_arguments(ap, f"results/{NAME}", sizes=True)
     ap.add_argument("--seeds", type=int, default=1, help="random starts per point")
     args = ap.parse_args(argv)
     out = study_out(args, f"results/{NAME}")
     quick = args.quick
     phis = PHI_QUICK if quick else PHI_FULL
-    sizes = SIZES_QUICK if quick else SIZES_FULL
+    sizes = {m: only_sizes(Ls, args) for m, Ls in (SIZES_QUICK if quick else SIZES_FULL).items()}
+    sizes = {m: Ls for m, Ls in sizes.items() if Ls}
     travel, t_min, t_max = (0.5, 1500.0, 3000.0) if quick else (3.0, 3000.0, 1.5e6)
 
     # ------------------------------------------------------------ the sweep

@@ -27,7 +27,8 @@ import sys
 
 import numpy as np
 
-from fpd_fv.sweep import run_study_sweep, study_arguments, study_out, write_sweep, travel_t_end
+from fpd_fv.sweep import (only_sizes, run_study_sweep, study_arguments, study_out,
+                          travel_t_end, write_sweep)
 
 NAME = "fig3_force_thinning"
 
@@ -47,11 +48,12 @@ def run_length(method, L, F, travel, t_min, t_max):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    study_arguments(ap, f"results/{NAME}")
+    study_arguments(ap, f"results/{NAME}", sizes=True)
     args = ap.parse_args(argv)
     out = study_out(args, f"results/{NAME}")
     quick = args.quick
     Fs, Ls = (F_QUICK, L_QUICK) if quick else (F_FULL, L_FULL)
+    Ls = only_sizes(Ls, args)
     travel, t_min, t_max = (0.3, 1000.0, 3000.0) if quick else (2.0, 3000.0, 1.5e6)
 
     # ------------------------------------------------------------ the sweep
