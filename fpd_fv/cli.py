@@ -88,9 +88,22 @@ def _parser() -> argparse.ArgumentParser:
                              f"CASE_DIR/{OUTPUT_DIR}/")
     parser.add_argument("--overwrite", action="store_true",
                         help=f"delete CASE_DIR/{OUTPUT_DIR}/ and start over")
+    parser.add_argument("--threads", type=_positive_int, default=None, metavar="N",
+                        help="threads of the parallel kernels (default: $FPD_FV_THREADS, "
+                             "else every core; results do not depend on it)")
     parser.add_argument("--version", action="version",
                         version=f"%(prog)s {__version__}")
     return parser
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{n} must be >= 1")
+    return n
 
 
 def run_command(argv: list[str]) -> int:
@@ -121,6 +134,13 @@ def run_command(argv: list[str]) -> int:
     except ImportError as exc:
         error(f"cannot load the solver ({exc})")
         return EXIT_FAILED
+    try:
+        from fpd_fv import threads
+
+        n_threads = threads.set_threads(args.threads)
+    except ValueError as exc:  # a bad FPD_FV_THREADS
+        error(str(exc))
+        return EXIT_USAGE
     try:  # what this version cannot run is refused before anything is written
         from fpd_fv.simulation import check_supported
     except ImportError:
@@ -144,6 +164,8 @@ def run_command(argv: list[str]) -> int:
     try:
         log.info("fpd_fv %s: case %s", __version__, case_dir)
         log.info("resolved configuration: %s", json.dumps(case.to_dict(), sort_keys=True))
+        log.info("threads: %d (Numba threading layer %s)", n_threads,
+                 threads.info()["layer"])
         try:
             summary = run_case(case, outdir, progress=progress)
         finally:

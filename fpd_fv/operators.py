@@ -50,6 +50,31 @@ def sub_grad_center_to_faces(p, scale, u, v):
 
 
 @njit(cache=True)
+def stress_div_row(u, v, eta_c, eta_n, i, outx, outy):
+    """Row ``i`` of :func:`stress_div_faces_to_faces` (x-faces (i, j+1/2) and y-faces
+    (i+1/2, j) for every j).  Reads rows i-1, i, i+1 and writes row i only, so rows
+    can be computed in parallel."""
+    L = u.shape[0]
+    ip = i + 1 if i + 1 < L else 0
+    im = i - 1 if i > 0 else L - 1
+    for j in range(L):
+        jp = j + 1 if j + 1 < L else 0
+        jm = j - 1 if j > 0 else L - 1
+        # x-face (i, j+1/2)
+        txx_r = 2.0 * eta_c[i, j] * (u[ip, j] - u[i, j])
+        txx_l = 2.0 * eta_c[im, j] * (u[i, j] - u[im, j])
+        txy_t = eta_n[i, jp] * ((u[i, jp] - u[i, j]) + (v[i, jp] - v[im, jp]))
+        txy_b = eta_n[i, j] * ((u[i, j] - u[i, jm]) + (v[i, j] - v[im, j]))
+        outx[i, j] = (txx_r - txx_l) + (txy_t - txy_b)
+        # y-face (i+1/2, j)
+        tyy_t = 2.0 * eta_c[i, j] * (v[i, jp] - v[i, j])
+        tyy_b = 2.0 * eta_c[i, jm] * (v[i, j] - v[i, jm])
+        txy_r = eta_n[ip, j] * ((u[ip, j] - u[ip, jm]) + (v[ip, j] - v[i, j]))
+        txy_l = eta_n[i, j] * ((u[i, j] - u[i, jm]) + (v[i, j] - v[im, j]))
+        outy[i, j] = (txy_r - txy_l) + (tyy_t - tyy_b)
+
+
+@njit(cache=True)
 def stress_div_faces_to_faces(u, v, eta_c, eta_n, outx, outy):
     """Divergence of the viscous stress eta (grad v + grad v^T), onto the faces.
 
@@ -58,25 +83,8 @@ def stress_div_faces_to_faces(u, v, eta_c, eta_n, outx, outy):
     outx = d_x tau_xx + d_y tau_xy  (x-faces),  outy = d_x tau_xy + d_y tau_yy (y-faces).
     This is the matrix-free twin of :class:`fpd_fv.viscous.ViscousOperator`.
     """
-    L = u.shape[0]
-    for i in range(L):
-        ip = i + 1 if i + 1 < L else 0
-        im = i - 1 if i > 0 else L - 1
-        for j in range(L):
-            jp = j + 1 if j + 1 < L else 0
-            jm = j - 1 if j > 0 else L - 1
-            # x-face (i, j+1/2)
-            txx_r = 2.0 * eta_c[i, j] * (u[ip, j] - u[i, j])
-            txx_l = 2.0 * eta_c[im, j] * (u[i, j] - u[im, j])
-            txy_t = eta_n[i, jp] * ((u[i, jp] - u[i, j]) + (v[i, jp] - v[im, jp]))
-            txy_b = eta_n[i, j] * ((u[i, j] - u[i, jm]) + (v[i, j] - v[im, j]))
-            outx[i, j] = (txx_r - txx_l) + (txy_t - txy_b)
-            # y-face (i+1/2, j)
-            tyy_t = 2.0 * eta_c[i, j] * (v[i, jp] - v[i, j])
-            tyy_b = 2.0 * eta_c[i, jm] * (v[i, j] - v[i, jm])
-            txy_r = eta_n[ip, j] * ((u[ip, j] - u[ip, jm]) + (v[ip, j] - v[i, j]))
-            txy_l = eta_n[i, j] * ((u[i, j] - u[i, jm]) + (v[i, j] - v[im, j]))
-            outy[i, j] = (txy_r - txy_l) + (tyy_t - tyy_b)
+    for i in range(u.shape[0]):
+        stress_div_row(u, v, eta_c, eta_n, i, outx, outy)
 
 
 @njit(cache=True)

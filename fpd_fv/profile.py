@@ -21,7 +21,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
+
+from . import threads  # noqa: F401 - chooses the threading layer first
 
 #: profile truncation radius beyond the particle radius, in units of xi
 CUT = 8.0
@@ -35,10 +37,12 @@ def patch_size(a_max: float, xi: float, L: int) -> int:
 
 @njit(cache=True)
 def _phi(dx, dy, a, xi, rcut):
+    # 1/2 [tanh(z) + 1] = 1 / (1 + exp(-2 z)), z = (a - d)/xi: one exp instead of a
+    # tanh (28 % cheaper; the two agree to 2e-16)
     d = math.sqrt(dx * dx + dy * dy)
     if d > rcut:
         return 0.0
-    return 0.5 * (math.tanh((a - d) / xi) + 1.0)
+    return 1.0 / (1.0 + math.exp(-2.0 * (a - d) / xi))
 
 
 @njit(cache=True)
@@ -46,20 +50,23 @@ def _minimg(d, L):
     return d - L * math.floor(d / L + 0.5)
 
 
-@njit(cache=True)
-def build_profile(pos, radius, xi, L, P, sumphi_c, sumphi_n, phix, phiy, origin,
-                  omx, omy, om2x, om2y):
+@njit(cache=True, parallel=True)
+def build_profile(pos, radius, xi, L, P, sumphi_c, sumphi_n, phix, phiy, phic, phin,
+                  origin, omx, omy, om2x, om2y):
     """Sample every profile; fill sum phi at centres/nodes and the face patches.
 
     pos (N, 2), radius (N,), P patch side; outputs sumphi_c, sumphi_n (L, L);
-    phix, phiy (N, P, P) face samples; origin (N, 2) int lattice index of patch [0, 0];
-    omx, omy, om2x, om2y (N,) face sums of phi and phi^2.
+    phix, phiy (N, P, P) face samples and phic, phin (N, P, P) the centre and node
+    samples; origin (N, 2) int lattice index of patch [0, 0]; omx, omy, om2x, om2y (N,)
+    face sums of phi and phi^2.
+
+    The samples are computed in parallel over particles (each writes only its own
+    patch); the patches are then added onto the lattice serially in particle order,
+    so the sums are the same bit for bit for any number of threads.
     """
     N = pos.shape[0]
-    sumphi_c[:, :] = 0.0
-    sumphi_n[:, :] = 0.0
     h = P // 2 - 1 if P < L else 0
-    for k in range(N):
+    for k in prange(N):
         X = pos[k, 0]
         Y = pos[k, 1]
         a = radius[k]
@@ -77,28 +84,37 @@ def build_profile(pos, radius, xi, L, P, sumphi_c, sumphi_n, phix, phiy, origin,
         s2y = 0.0
         for aa in range(P):
             gi = i0 + aa
-            wi = gi % L
             dxf = _minimg(gi - X, L)          # x-face, node: x = gi
             dxc = _minimg(gi + 0.5 - X, L)    # centre, y-face: x = gi + 1/2
             for bb in range(P):
                 gj = j0 + bb
-                wj = gj % L
                 dyf = _minimg(gj - Y, L)
                 dyc = _minimg(gj + 0.5 - Y, L)
                 px = _phi(dxf, dyc, a, xi, rcut)
                 py = _phi(dxc, dyf, a, xi, rcut)
                 phix[k, aa, bb] = px
                 phiy[k, aa, bb] = py
+                phic[k, aa, bb] = _phi(dxc, dyc, a, xi, rcut)
+                phin[k, aa, bb] = _phi(dxf, dyf, a, xi, rcut)
                 sx += px
                 sy += py
                 s2x += px * px
                 s2y += py * py
-                sumphi_c[wi, wj] += _phi(dxc, dyc, a, xi, rcut)
-                sumphi_n[wi, wj] += _phi(dxf, dyf, a, xi, rcut)
         omx[k] = sx
         omy[k] = sy
         om2x[k] = s2x
         om2y[k] = s2y
+    sumphi_c[:, :] = 0.0
+    sumphi_n[:, :] = 0.0
+    for k in range(N):
+        i0 = origin[k, 0]
+        j0 = origin[k, 1]
+        for aa in range(P):
+            wi = (i0 + aa) % L
+            for bb in range(P):
+                wj = (j0 + bb) % L
+                sumphi_c[wi, wj] += phic[k, aa, bb]
+                sumphi_n[wi, wj] += phin[k, aa, bb]
 
 
 @njit(cache=True)
@@ -119,12 +135,13 @@ def spread_forces(force, phix, phiy, origin, omx, omy, fx, fy):
                 fy[wi, wj] += cy * phiy[k, aa, bb]
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def average_faces(u, v, phix, phiy, origin, omx, omy, out):
-    """out[k] = (sum phi^x u / Omega^x, sum phi^y v / Omega^y): the particle velocities."""
+    """out[k] = (sum phi^x u / Omega^x, sum phi^y v / Omega^y): the particle velocities
+    (parallel over particles; each sum in a fixed order)."""
     N, P, _ = phix.shape
     L = u.shape[0]
-    for k in range(N):
+    for k in prange(N):
         sx = 0.0
         sy = 0.0
         i0 = origin[k, 0]
@@ -179,6 +196,8 @@ class Profiles:
         self.eta_n = np.zeros((L, L))
         self.phix = np.zeros((N, P, P))
         self.phiy = np.zeros((N, P, P))
+        self.phic = np.zeros((N, P, P))
+        self.phin = np.zeros((N, P, P))
         self.origin = np.zeros((N, 2), dtype=np.int64)
         self.omx = np.zeros(N)
         self.omy = np.zeros(N)
@@ -188,8 +207,8 @@ class Profiles:
     def update(self, pos):
         """Resample every profile at positions ``pos`` (N, 2) and rebuild eta."""
         build_profile(pos, self.radius, self.xi, self.L, self.P, self.sumphi_c,
-                      self.sumphi_n, self.phix, self.phiy, self.origin, self.omx,
-                      self.omy, self.om2x, self.om2y)
+                      self.sumphi_n, self.phix, self.phiy, self.phic, self.phin,
+                      self.origin, self.omx, self.omy, self.om2x, self.om2y)
         d = self.eta_p - self.eta_s
         np.multiply(self.sumphi_c, d, out=self.eta_c)
         self.eta_c += self.eta_s

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, checkpoint
+from .threads import info as threads_info
 from .analysis.drag import drag_coefficient
 from .methods import get_method
 
@@ -478,6 +479,7 @@ class Runner:
             "fluid_force_x_mean": _window_mean(arr, "fluid_fx", drag.t_start) / m.F_eff,
             "solid_force_x_mean": _window_mean(arr, "solid_fx", drag.t_start) / m.F_eff,
             "solver_steps": self.kinds, "wall_seconds": loop["wall"],
+            "threads": threads_info()["threads"],
         }
         solver = getattr(m, "solver", None)
         if solver is not None:

@@ -456,7 +456,8 @@ def run_point(point_dir: str) -> dict:
 
     try:
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            code = cli.run_command([str(d)])
+            # one single-threaded worker process per core: one thread a point
+            code = cli.run_command([str(d), "--threads", "1"])
     except BaseException as exc:  # noqa: BLE001 - a task reports, it does not raise
         code = cli.EXIT_FAILED
         err.write(f"fpd_fv: error: {type(exc).__name__}: {exc}\n")

@@ -35,9 +35,11 @@ import logging
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from numba import njit
+from numba import njit, prange
 
-from .operators import stress_div_faces_to_faces
+from . import threads  # noqa: F401 - chooses the threading layer first
+
+from .operators import stress_div_faces_to_faces, stress_div_row
 
 log = logging.getLogger("fpd_fv")
 
@@ -115,65 +117,124 @@ def _apply(eta_c, eta_n, alpha, x, out):
 
 
 @njit(cache=True)
-def _diagonal(eta_c, eta_n, alpha, out):
+def _diagonal_row(eta_c, eta_n, alpha, i, out):
+    """Row i (u and v entries) of the diagonal of A into flat ``out``."""
     L = eta_c.shape[0]
     n = L * L
-    for i in range(L):
-        ip = i + 1 if i + 1 < L else 0
-        im = i - 1 if i > 0 else L - 1
-        for j in range(L):
-            jp = j + 1 if j + 1 < L else 0
-            jm = j - 1 if j > 0 else L - 1
-            out[i * L + j] = alpha + 2.0 * (eta_c[i, j] + eta_c[im, j]) + eta_n[i, jp] + eta_n[i, j]
-            out[n + i * L + j] = alpha + eta_n[ip, j] + eta_n[i, j] + 2.0 * (eta_c[i, j] + eta_c[i, jm])
+    ip = i + 1 if i + 1 < L else 0
+    im = i - 1 if i > 0 else L - 1
+    for j in range(L):
+        jp = j + 1 if j + 1 < L else 0
+        jm = j - 1 if j > 0 else L - 1
+        out[i * L + j] = alpha + 2.0 * (eta_c[i, j] + eta_c[im, j]) + eta_n[i, jp] + eta_n[i, j]
+        out[n + i * L + j] = alpha + eta_n[ip, j] + eta_n[i, j] + 2.0 * (eta_c[i, j] + eta_c[i, jm])
 
 
 @njit(cache=True)
-def pcg_jacobi(eta_c, eta_n, alpha, b, x, rtol, maxiter, r, z, p, q, dinv):
+def _diagonal(eta_c, eta_n, alpha, out):
+    for i in range(eta_c.shape[0]):
+        _diagonal_row(eta_c, eta_n, alpha, i, out)
+
+
+@njit(cache=True, parallel=True)
+def pcg_jacobi(eta_c, eta_n, alpha, b, x, rtol, maxiter, r, z, p, q, dinv, part):
     """Diagonally preconditioned CG for ``(alpha - D[eta]) x = b``, all in one kernel.
 
     x holds the initial guess on entry and the solution on exit; r, z, p, q, dinv are
-    work arrays of the size of b.  Stops when |r| <= rtol |b|; returns the number of
-    iterations (-1 if maxiter was reached).  Matrix-free: one stencil pass a
-    matrix-vector product, no matrix read from memory.
+    work arrays of the size of b, ``part`` one of shape (3, L).  Stops when
+    |r| <= rtol |b|; returns the number of iterations (-1 if maxiter was reached).
+    Matrix-free: one stencil pass a matrix-vector product, no matrix read from memory.
+
+    Parallel over lattice rows (Numba ``prange``; three parallel regions an
+    iteration).  Every row writes only its own entries, and every dot product is
+    summed row by row into ``part`` and then over the rows in a fixed order, so the
+    result is bit-for-bit the same for any number of threads.
     """
-    m = b.size
-    _diagonal(eta_c, eta_n, alpha, dinv)
-    for k in range(m):
-        dinv[k] = 1.0 / dinv[k]
-    _apply(eta_c, eta_n, alpha, x, q)
+    L = eta_c.shape[0]
+    n = L * L
+    pu = p[:n].reshape(L, L)
+    pv = p[n:].reshape(L, L)
+    qu = q[:n].reshape(L, L)
+    qv = q[n:].reshape(L, L)
+    xu = x[:n].reshape(L, L)
+    xv = x[n:].reshape(L, L)
+    # r = b - A x, z = M^-1 r, p = z, and the three starting dot products
+    for i in prange(L):
+        _diagonal_row(eta_c, eta_n, alpha, i, dinv)
+        stress_div_row(xu, xv, eta_c, eta_n, i, qu, qv)
+        sb = 0.0
+        sr = 0.0
+        sz = 0.0
+        for c in range(2):
+            o = c * n + i * L
+            for k in range(o, o + L):
+                dinv[k] = 1.0 / dinv[k]
+                rk = b[k] - (alpha * x[k] - q[k])
+                r[k] = rk
+                zk = dinv[k] * rk
+                z[k] = zk
+                p[k] = zk
+                sb += b[k] * b[k]
+                sr += rk * rk
+                sz += rk * zk
+        part[0, i] = sb
+        part[1, i] = sr
+        part[2, i] = sz
     bb = 0.0
     rr = 0.0
     rz = 0.0
-    for k in range(m):
-        r[k] = b[k] - q[k]
-        z[k] = dinv[k] * r[k]
-        p[k] = z[k]
-        bb += b[k] * b[k]
-        rr += r[k] * r[k]
-        rz += r[k] * z[k]
+    for i in range(L):
+        bb += part[0, i]
+        rr += part[1, i]
+        rz += part[2, i]
     tol2 = rtol * rtol * bb
     it = 0
     while rr > tol2:
         if it >= maxiter:
             return -1
-        _apply(eta_c, eta_n, alpha, p, q)
+        # q = A p and p.q
+        for i in prange(L):
+            stress_div_row(pu, pv, eta_c, eta_n, i, qu, qv)
+            s = 0.0
+            for c in range(2):
+                o = c * n + i * L
+                for k in range(o, o + L):
+                    qk = alpha * p[k] - q[k]
+                    q[k] = qk
+                    s += p[k] * qk
+            part[0, i] = s
         pq = 0.0
-        for k in range(m):
-            pq += p[k] * q[k]
+        for i in range(L):
+            pq += part[0, i]
         a = rz / pq
+        # x += a p, r -= a q, z = M^-1 r and the new r.r, r.z
+        for i in prange(L):
+            sr = 0.0
+            sz = 0.0
+            for c in range(2):
+                o = c * n + i * L
+                for k in range(o, o + L):
+                    x[k] += a * p[k]
+                    rk = r[k] - a * q[k]
+                    r[k] = rk
+                    zk = dinv[k] * rk
+                    z[k] = zk
+                    sr += rk * rk
+                    sz += rk * zk
+            part[1, i] = sr
+            part[2, i] = sz
         rr = 0.0
         rz_new = 0.0
-        for k in range(m):
-            x[k] += a * p[k]
-            r[k] -= a * q[k]
-            z[k] = dinv[k] * r[k]
-            rr += r[k] * r[k]
-            rz_new += r[k] * z[k]
+        for i in range(L):
+            rr += part[1, i]
+            rz_new += part[2, i]
         beta = rz_new / rz
         rz = rz_new
-        for k in range(m):
-            p[k] = z[k] + beta * p[k]
+        for i in prange(L):
+            for c in range(2):
+                o = c * n + i * L
+                for k in range(o, o + L):
+                    p[k] = z[k] + beta * p[k]
         it += 1
     return it
 
@@ -337,10 +398,11 @@ class ViscousSolver:
     def _solve_jacobi(self, eta_c, eta_n, alpha, dt, r):
         if self._work is None or self._work.shape[1] != r.size:
             self._work = np.empty((5, r.size))
+            self._part = np.empty((3, eta_c.shape[0]))
         x = self._warm_start(r, dt)
         w = self._work
         it = pcg_jacobi(eta_c, eta_n, alpha, r, x, self.rtol, self.maxiter, w[0], w[1], w[2],
-                        w[3], w[4])
+                        w[3], w[4], self._part)
         if it < 0:
             it = self.maxiter
             res = np.linalg.norm(w[0]) / max(np.linalg.norm(r), 1e-300)

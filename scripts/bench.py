@@ -523,6 +523,90 @@ def fig4(Ls, phi, workdir):
     return rows
 
 
+# -- figure 5 ----------------------------------------------------------------------
+#: the threading layers compared: the default (OpenMP, idle threads sleep), OpenMP
+#: with spinning idle threads (its own default), and Numba's built-in workqueue
+LAYERS = (("omp-passive", {"NUMBA_THREADING_LAYER": "omp", "OMP_WAIT_POLICY": "PASSIVE"}),
+          ("omp-active", {"NUMBA_THREADING_LAYER": "omp", "OMP_WAIT_POLICY": "ACTIVE"}),
+          ("workqueue", {"NUMBA_THREADING_LAYER": "workqueue"}))
+
+
+def threads_worker(L, phi, steps, repeats):
+    """In a fresh process (its threading layer set by the environment): dense FPD
+    steps with 1 and 2 threads, interleaved, from the same start; the CPU time an idle
+    pool burns; and whether both thread counts gave the same bits."""
+    import numba
+
+    from fpd_fv import threads
+    from fpd_fv.methods.fpd import FPD
+    from fpd_fv.simulation import initial_state, interactions_for
+
+    threads.set_threads(2)
+    case = fpd_case(L, phi)
+    pos, radius, _ = initial_state(case)
+    runs = {n: FPD(case, pos.copy(), radius, interactions_for(case, radius)) for n in (1, 2)}
+    for n, m in runs.items():  # compile, and leave the overlapping start behind
+        numba.set_num_threads(n)
+        for _ in range(3):
+            m.step(1.0)
+    ms = {1: [], 2: []}
+    split = {n: {"solve": [], "profile": []} for n in (1, 2)}
+    for _ in range(repeats):
+        for n, m in runs.items():
+            numba.set_num_threads(n)
+            tab = {}
+            solve, update = m.solver.solve, m.prof.update
+            m.solver.solve = bench_fluid.Timed(tab, "solve", solve)
+            m.prof.update = bench_fluid.Timed(tab, "profile", update)
+            t = time.perf_counter()
+            for _ in range(steps):
+                m.step(1.0)
+            ms[n].append(1e3 * (time.perf_counter() - t) / steps)
+            m.solver.solve, m.prof.update = solve, update
+            for k in split[n]:
+                split[n][k].append(1e3 * tab.get(k, 0.0) / steps)
+    numba.set_num_threads(2)
+    t0 = time.process_time()
+    time.sleep(0.5)
+    idle_cpu = time.process_time() - t0
+    same = all(np.array_equal(a, b) for a, b in
+               ((runs[1].pos, runs[2].pos), (runs[1].fluid.u, runs[2].fluid.u),
+                (runs[1].fluid.p, runs[2].fluid.p)))
+    speedup = [a / b for a, b in zip(ms[1], ms[2])]
+    return {"L": L, "N": int(runs[1].N), "layer": numba.threading_layer(),
+            "ms_1": spread(ms[1]), "ms_2": spread(ms[2]), "speedup": spread(speedup),
+            "split_ms": {n: {k: spread(v) for k, v in split[n].items()} for n in (1, 2)},
+            "cg_iters": runs[1].solver.total_iters / max(runs[1].solver.n_solves, 1),
+            "idle_cpu_s_per_s": idle_cpu / 0.5, "bit_identical": bool(same)}
+
+
+def fig5(Ls, phi, steps, repeats):
+    import os
+
+    rows = []
+    for name, env in LAYERS:
+        for L in Ls:
+            e = {k: v for k, v in os.environ.items()
+                 if k not in ("NUMBA_THREADING_LAYER", "OMP_WAIT_POLICY", "NUMBA_NUM_THREADS")}
+            e.update(env)
+            cmd = [sys.executable, __file__, "--threads-worker", str(L), "--phi", str(phi),
+                   "--steps", str(steps), "--repeats", str(repeats)]
+            p = subprocess.run(cmd, capture_output=True, text=True, env=e)
+            if p.returncode != 0:
+                rows.append({"layer_setting": name, "L": L,
+                             "error": (p.stderr.strip().splitlines() or ["?"])[-1]})
+                print(f"  fig 5 {name} L = {L}: failed: {rows[-1]['error']}", flush=True)
+                continue
+            x = json.loads(p.stdout.strip().splitlines()[-1])
+            x["layer_setting"] = name
+            rows.append(x)
+            print(f"  fig 5 {name} L = {L}: 1 thread {fmt(x['ms_1'])} ms, 2 threads "
+                  f"{fmt(x['ms_2'])} ms, speedup {fmt(x['speedup'])}, idle CPU "
+                  f"{x['idle_cpu_s_per_s']:.2f} s/s, same bits {x['bit_identical']}",
+                  flush=True)
+    return rows
+
+
 # -- report ------------------------------------------------------------------------
 def print_report(R):
     if "fig1" in R:
@@ -569,6 +653,18 @@ def print_report(R):
         print(f"   time per step ~ N^b for N >= 1000: fpd_fv b = {f['exponent_N_ge_1000']:.3f}"
               + (f", LAMMPS b = {f['lammps_exponent_N_ge_1000']:.3f}"
                  if f.get("lammps_exponent_N_ge_1000") is not None else ""))
+    if "fig5" in R:
+        print("\n5. Threads: dense FPD step (Phi = 0.6) with 1 and 2 threads, per "
+              "threading layer")
+        print(f"{'layer':>12} {'L':>5} {'1 thread ms':>22} {'2 threads ms':>22} "
+              f"{'speedup':>20} {'idle CPU':>9} {'same bits':>9}")
+        for x in R["fig5"]:
+            if "error" in x:
+                print(f"{x['layer_setting']:>12} {x['L']:>5}  failed: {x['error']}")
+                continue
+            print(f"{x['layer_setting']:>12} {x['L']:>5} {fmt(x['ms_1']):>22} "
+                  f"{fmt(x['ms_2']):>22} {fmt(x['speedup']):>20} "
+                  f"{x['idle_cpu_s_per_s']:>9.2f} {str(x['bit_identical']):>9}")
     if "fig4" in R:
         print("\n4. Peak RSS of an FPD run (fresh process, Phi = 0.6)")
         for x in R["fig4"]:
@@ -580,16 +676,23 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="shorter runs, fewer repeats")
     ap.add_argument("--json", default="bench.json", help="results file (default bench.json)")
-    ap.add_argument("--only", default="1,2,3,4", help="figures to run, e.g. 1,3")
+    ap.add_argument("--only", default="1,2,3,4,5", help="figures to run, e.g. 1,3")
     ap.add_argument("--repeats", type=int, default=None, help="repeats per figure (3 / 5)")
     ap.add_argument("--t-answer", type=float, default=None,
                     help="simulated time of figure 1 (quick 20, full 600)")
     ap.add_argument("--workdir", default=None, help="where run outputs go (a temp dir)")
     ap.add_argument("--memory-worker", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--phi", type=float, default=0.6, help=argparse.SUPPRESS)
+    ap.add_argument("--threads-worker", type=int, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--steps", type=int, default=10, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.memory_worker is not None:
         return memory_worker(a.memory_worker, a.phi, a.workdir)
+    if a.threads_worker is not None:
+        with single_threaded_blas():
+            print(json.dumps(threads_worker(a.threads_worker, a.phi, a.steps,
+                                            a.repeats or 3), default=float))
+        return None
     only = {int(x) for x in a.only.split(",")}
     reps = a.repeats or (3 if a.quick else 5)
     tmp = tempfile.TemporaryDirectory(prefix="fpd_bench_") if a.workdir is None else None
@@ -618,6 +721,9 @@ def main(argv=None):
             R["fig3"] = f3
     if 4 in only:
         R["fig4"] = fig4([512, 1024], 0.6, work)
+    if 5 in only:
+        R["fig5"] = fig5([64, 128, 256] + ([] if a.quick else [512]), 0.6,
+                         5 if a.quick else 10, reps)
     print_report(R)
     with open(a.json, "w", encoding="utf-8") as f:
         json.dump(R, f, indent=2, default=float)
@@ -630,7 +736,9 @@ def main(argv=None):
 def _numba_threads():
     import numba
 
-    return {"num_threads": numba.get_num_threads(), "layer": numba.config.THREADING_LAYER}
+    from fpd_fv import threads
+
+    return {"num_threads": numba.get_num_threads(), **threads.info()}
 
 
 if __name__ == "__main__":

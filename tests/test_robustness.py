@@ -44,10 +44,10 @@ means_every = 0.5
 
 #: F = 400 at a fixed dt = 1: the probe accelerates until it moves more than a lattice
 #: unit a step (step 4), a real runaway, not an injected one
-BLOWUP = dict(F=400.0, t_end=50.0, dt="dt = 1.0", every=0.001)
+BLOWUP = dict(F=400.0, t_end=50.0, dt="dt = 1.0", every=1e-9)  # every step
 
 
-def write_case(d: Path, F=0.5, t_end=4.0, dt="", every=0.001) -> Path:
+def write_case(d: Path, F=0.5, t_end=4.0, dt="", every=1e-9) -> Path:
     d.mkdir(parents=True)
     (d / "case.toml").write_text(TINY.format(F=F, t_end=t_end, dt=dt, every=every))
     return d

@@ -1,0 +1,93 @@
+"""Threads of fpd_fv's Numba parallel loops.
+
+Kernels with parallel loops (``prange``): the Jacobi-CG viscous solve
+(:func:`fpd_fv.viscous.pcg_jacobi`, over lattice rows), the profile sampling
+(:func:`fpd_fv.profile.build_profile`, over particles) and the particle velocity
+average (:func:`fpd_fv.profile.average_faces`).  Each parallel iteration writes only
+its own entries and every sum is taken in a fixed order, so a run gives the same
+numbers, bit for bit, for any number of threads (tests/test_threads.py).
+
+Threading layer: ``NUMBA_THREADING_LAYER`` when it is set, else :data:`DEFAULT_LAYER`.
+The OpenMP layer is used with ``OMP_WAIT_POLICY=PASSIVE`` (unless set): idle threads
+sleep instead of spin-waiting, so a two-thread run does not burn the core another
+process (a sweep's other worker, say) is using.  See docs/performance.md for the
+measurements behind the choice.
+
+Thread count: ``fpd_fv CASE --threads N``, else the ``FPD_FV_THREADS`` environment
+variable, else every core this process may run on.  Sweep workers run one point
+each on one thread (one worker process per core).
+"""
+from __future__ import annotations
+
+import os
+
+#: the threading layer unless NUMBA_THREADING_LAYER says otherwise
+DEFAULT_LAYER = "omp"
+#: environment variable with the default thread count
+ENV_THREADS = "FPD_FV_THREADS"
+
+# before libgomp is loaded (on the first parallel launch): idle threads sleep
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+
+def _configure_layer() -> None:
+    import numba
+
+    if "NUMBA_THREADING_LAYER" not in os.environ:
+        numba.config.THREADING_LAYER = DEFAULT_LAYER
+
+
+_configure_layer()
+
+
+def available_cores() -> int:
+    """Cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def max_threads() -> int:
+    """The most threads Numba can use in this process (NUMBA_NUM_THREADS)."""
+    import numba
+
+    return int(numba.config.NUMBA_NUM_THREADS)
+
+
+def default_threads() -> int:
+    """FPD_FV_THREADS if set (an integer >= 1), else the available cores."""
+    raw = os.environ.get(ENV_THREADS, "").strip()
+    if raw:
+        try:
+            n = int(raw)
+        except ValueError:
+            raise ValueError(f"{ENV_THREADS}={raw!r}: must be an integer >= 1") from None
+        if n < 1:
+            raise ValueError(f"{ENV_THREADS}={raw!r}: must be an integer >= 1")
+        return n
+    return available_cores()
+
+
+def set_threads(n: int | None = None) -> int:
+    """Use ``n`` threads (None: :func:`default_threads`), at most :func:`max_threads`;
+    returns the number set."""
+    import numba
+
+    n = default_threads() if n is None else int(n)
+    if n < 1:
+        raise ValueError(f"threads = {n}: must be >= 1")
+    n = min(n, max_threads())
+    numba.set_num_threads(n)
+    return n
+
+
+def info() -> dict:
+    """{"threads": current count, "layer": the layer in use (or configured)}."""
+    import numba
+
+    try:
+        layer = numba.threading_layer()
+    except ValueError:  # no parallel kernel has run yet
+        layer = os.environ.get("NUMBA_THREADING_LAYER") or numba.config.THREADING_LAYER
+    return {"threads": int(numba.get_num_threads()), "layer": str(layer)}

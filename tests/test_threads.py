@@ -1,0 +1,156 @@
+"""The Numba parallel kernels: right answers, and the same bits for 1 and 2 threads."""
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numba
+import numpy as np
+import pytest
+
+import fpd_fv
+from fpd_fv import threads
+from fpd_fv.cli import main
+from fpd_fv.config import Case
+from fpd_fv.methods.fpd import FPD
+from fpd_fv.profile import CUT, Profiles
+from fpd_fv.simulation import initial_state, interactions_for
+from fpd_fv.viscous import ViscousOperator, pcg_jacobi
+
+two_threads = pytest.mark.skipif(threads.max_threads() < 2,
+                                 reason="Numba allows one thread here (NUMBA_NUM_THREADS)")
+
+
+@pytest.fixture
+def restore_threads():
+    n = numba.get_num_threads()
+    yield
+    numba.set_num_threads(n)
+
+
+def _contrast_field(L, seed=1):
+    rng = np.random.default_rng(seed)
+    return 1.0 + 49.0 * rng.random((L, L)), 1.0 + 49.0 * rng.random((L, L))
+
+
+def _pcg(L, eta_c, eta_n, alpha, b, rtol):
+    x = np.zeros_like(b)
+    w = np.empty((5, b.size))
+    it = pcg_jacobi(eta_c, eta_n, alpha, b, x, rtol, 20000, *w, np.empty((3, L)))
+    return x, it
+
+
+@two_threads
+@pytest.mark.parametrize("L", [16, 48])
+def test_parallel_jacobi_cg_solves_and_is_thread_count_independent(L, restore_threads):
+    eta_c, eta_n = _contrast_field(L)
+    alpha = 0.5
+    A = ViscousOperator(L).update(eta_c, eta_n, alpha)
+    b = np.random.default_rng(2).standard_normal(2 * L * L)
+    out = {}
+    for n in (1, 2):
+        numba.set_num_threads(n)
+        out[n] = _pcg(L, eta_c, eta_n, alpha, b, 1e-11)
+    (x1, it1), (x2, it2) = out[1], out[2]
+    assert it1 > 10 and it1 == it2
+    assert np.array_equal(x1, x2)  # bit for bit
+    assert np.linalg.norm(A @ x1 - b) <= 1.01e-11 * np.linalg.norm(b)
+
+
+def _profile_reference(pos, radius, xi, L):
+    """sum_i phi_i at centres and nodes by brute force over the whole lattice (tanh)."""
+    g = np.arange(L, dtype=float)
+    out = []
+    for ox, oy in ((0.5, 0.5), (0.0, 0.0)):  # centres, nodes
+        X, Y = np.meshgrid(g + ox, g + oy, indexing="ij")
+        s = np.zeros((L, L))
+        for (px, py), a in zip(pos, radius):
+            dx = (X - px) - L * np.floor((X - px) / L + 0.5)
+            dy = (Y - py) - L * np.floor((Y - py) / L + 0.5)
+            d = np.hypot(dx, dy)
+            s += np.where(d > a + CUT * xi, 0.0, 0.5 * (np.tanh((a - d) / xi) + 1.0))
+        out.append(s)
+    return out
+
+
+@two_threads
+def test_parallel_profiles_match_brute_force_and_are_thread_count_independent(
+        restore_threads):
+    L, xi = 64, 1.0
+    rng = np.random.default_rng(3)
+    pos = rng.uniform(0, L, (12, 2))
+    pos[0] = [0.3, 63.9]  # a patch across both periodic edges
+    radius = np.where(np.arange(12) % 2 == 0, 8.96, 6.4)
+    res = {}
+    for n in (1, 2):
+        numba.set_num_threads(n)
+        pr = Profiles(L, radius, xi, 1.0, 50.0)
+        pr.update(pos)
+        u = np.sin(2 * math.pi * np.arange(L) / L)[:, None] * np.ones((1, L))
+        vel = pr.average(u, 0.5 * u.T.copy(), np.empty((12, 2)))
+        res[n] = (pr.sumphi_c.copy(), pr.sumphi_n.copy(), pr.phix.copy(), pr.omx.copy(),
+                  vel)
+    for a, b in zip(res[1], res[2]):
+        assert np.array_equal(a, b)
+    ref_c, ref_n = _profile_reference(pos, radius, xi, L)
+    assert np.abs(res[1][0] - ref_c).max() < 1e-13
+    assert np.abs(res[1][1] - ref_n).max() < 1e-13
+
+
+@two_threads
+def test_dense_fpd_steps_are_bit_identical_for_1_and_2_threads(restore_threads):
+    c = Case.from_dict({"method": "fpd", "system": {"L": 64, "phi": 0.5, "seed": 4},
+                        "drive": {"F": 0.5}})
+    out = {}
+    for n in (1, 2):
+        numba.set_num_threads(n)
+        pos, radius, _ = initial_state(c)
+        m = FPD(c, pos, radius, interactions_for(c, radius))
+        for _ in range(15):
+            m.step(1.0)
+        out[n] = (m.pos.copy(), m.fluid.u.copy(), m.fluid.p.copy())
+    for a, b in zip(out[1], out[2]):
+        assert np.array_equal(a, b)
+    assert np.abs(out[1][0] - initial_state(c)[0]).max() > 1e-3  # it moved
+
+
+def test_threads_option_is_checked_and_logged(tmp_path, monkeypatch, capsys,
+                                              restore_threads):
+    d = tmp_path / "case"
+    d.mkdir()
+    (d / "case.toml").write_text('[system]\nL = 32\nphi = 0.0\n[run]\nt_end = 4.0\n')
+    assert main([str(d), "--threads", "0"]) == 2
+    assert "--threads" in capsys.readouterr().err
+    assert not (d / "output").exists()
+    monkeypatch.setenv(threads.ENV_THREADS, "two")
+    assert main([str(d)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "FPD_FV_THREADS='two'" in err[0] and "integer" in err[0]
+    monkeypatch.delenv(threads.ENV_THREADS)
+    assert main([str(d), "--threads", "1"]) == 0
+    log = (d / "output" / "run.log").read_text()
+    assert "threads: 1 (Numba threading layer" in log
+
+
+def test_idle_threads_do_not_spin(tmp_path):
+    # after a parallel kernel, the idle pool must not burn CPU (OMP_WAIT_POLICY)
+    code = (
+        "import os, time, numpy as np, numba\n"
+        "from fpd_fv import threads\n"
+        "from fpd_fv.viscous import pcg_jacobi\n"
+        "n = threads.set_threads(2)\n"
+        "L = 64; e = np.ones((L, L)); b = np.ones(2 * L * L); b[::7] = -3.0\n"
+        "w = np.empty((5, b.size))\n"
+        "pcg_jacobi(e, e, 1.0, b, np.zeros_like(b), 1e-8, 500, *w, np.empty((3, L)))\n"
+        "t0 = time.process_time(); time.sleep(0.5); cpu = time.process_time() - t0\n"
+        "print(n, numba.threading_layer(), cpu)\n")
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OMP_WAIT_POLICY", "NUMBA_THREADING_LAYER", "NUMBA_NUM_THREADS")}
+    env["PYTHONPATH"] = str(Path(fpd_fv.__file__).resolve().parents[1])
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=300, cwd=tmp_path, env=env)
+    assert r.returncode == 0, r.stderr
+    n, layer, cpu = r.stdout.split()
+    assert layer == threads.DEFAULT_LAYER or n == "1"
+    assert float(cpu) < 0.05  # of 0.5 s asleep: a spinning pool would use ~0.5 s
