@@ -446,6 +446,12 @@ class PairForces:
     Wraps one :class:`CellList` for fixed radii; ``compute(pos, force)`` fills the pair
     forces F_i^p [N, 2] and keeps the energy and the per-particle virial stress
     sigma^i (SPEC section 5.5) of that configuration in ``energy`` and ``stress``.
+
+    The stress costs 40-50 % of a pair pass and only output records need it: with
+    ``want_stress`` False, ``compute`` skips it and keeps the positions, and reading
+    ``stress`` then computes it for them (one extra pass).  The run loop sets
+    ``want_stress`` ahead of the steps whose records read the stress, so the extra
+    pass is rare; the values are the same either way (the forces too, bit for bit).
     """
 
     def __init__(self, L, radius, epsilon=1.0, cutoff=1.5):
@@ -453,13 +459,35 @@ class PairForces:
         self.epsilon = float(epsilon)
         self.cutoff = float(cutoff)
         self.cells = CellList(L, _r_cut_max(self.radius, self.cutoff))
-        self.stress = np.zeros((self.radius.size, 2, 2))
+        self._stress = np.zeros((self.radius.size, 2, 2))
+        self._stale_pos = None  # positions of a compute that skipped the stress
+        self.want_stress = True
         self.energy = 0.0
+        self.lazy_passes = 0
 
     def compute(self, pos, force):
-        self.energy = self.cells.compute(pos, self.radius, self.epsilon, self.cutoff,
-                                         force, self.stress)
+        if self.want_stress:
+            self.energy = self.cells.compute(pos, self.radius, self.epsilon, self.cutoff,
+                                             force, self._stress)
+            self._stale_pos = None
+        else:
+            self.energy = self.cells.compute(pos, self.radius, self.epsilon, self.cutoff,
+                                             force, None)
+            if self._stale_pos is None:
+                self._stale_pos = np.array(pos, dtype=np.float64)
+            else:
+                self._stale_pos[:] = pos
         return force
+
+    @property
+    def stress(self) -> np.ndarray:
+        """Per-particle virial stress [N, 2, 2] of the last computed configuration."""
+        if self._stale_pos is not None:
+            self.cells.compute(self._stale_pos, self.radius, self.epsilon, self.cutoff,
+                               np.empty_like(self._stale_pos), self._stress)
+            self._stale_pos = None
+            self.lazy_passes += 1
+        return self._stress
 
     @property
     def max_overlap(self):

@@ -317,6 +317,12 @@ class Runner:
             return np.zeros(len(self.radius))
         return it.stress[:, 0, 0] + it.stress[:, 1, 1]
 
+    def _trace_due(self, t):
+        """Whether the records after a step ending at ``t`` read the pair stress."""
+        o, loop = self.case.output, self.loop
+        return (o.particles_every > 0 and t >= loop["next_particles"]) \
+            or t >= loop["next_means"]
+
     def _records(self, info):
         m, o, out, loop = self.m, self.case.output, self.out, self.loop
         if info is not None and (m.nstep % o.probe_every == 0 or m.t >= self.case.run.t_end):
@@ -416,6 +422,8 @@ class Runner:
             if self.dt_fixed is None:
                 dt = min(r.dt_max, dt, m.max_dt(r.cfl, r.max_disp))
             h = min(dt, r.t_end - m.t)
+            if m.interactions is not None:  # the pair stress only where a record reads it
+                m.interactions.want_stress = self._trace_due(m.t + h)
             info = m.step(h)
             self._guard(info, h)
             loop["dt_min"] = min(loop["dt_min"], h)

@@ -60,6 +60,10 @@ def bench(N, dt, seconds, min_steps=5):
     m = RD(case, pos, radius, interactions_for(case, radius))
     for _ in range(3):  # compile and settle the cell list
         m.step(dt)
+    # as in the run loop between output records (the per-particle stress is computed
+    # only for the steps a record reads it: 1 in 50 at the default means_every = 5,
+    # particles_every = 10, dt = 0.1); LAMMPS computes no per-atom stress either
+    m.interactions.want_stress = False
     forces = Timed(m.interactions.compute)
     m.interactions.compute = forces
     n, t0 = 0, time.perf_counter()

@@ -186,3 +186,50 @@ def test_rd_runs_from_the_command_line(tmp_path, phi, capsys):
     assert s["C_D1"] == s["zeta_A"] and s["zeta_source"] == {"A": "computed", "B": "computed"}
     assert (d / "output" / "probe.nc").exists()
     assert "summary.json" in capsys.readouterr().out
+
+
+def test_pair_stress_only_where_records_read_it_changes_nothing(tmp_path, monkeypatch):
+    """The run loop skips the pair stress on steps whose records do not read it; the
+    output is the same bit for bit as when it is computed every step, and the loop's
+    prediction leaves no lazy recomputation."""
+    from fpd_fv import simulation
+
+    def run(outdir):
+        case = Case.from_dict({"method": "rd", "system": {"L": 64, "phi": 0.5, "seed": 3},
+                               "run": {"t_end": 6.0, "transient": 0.2},
+                               "output": {"particles_every": 0.7, "means_every": 0.3}})
+        with simulation._StopFlag() as stop:
+            r = simulation.Runner(case, outdir, None, stop)
+            r.run()
+        return r
+
+    lean = run(tmp_path / "lean")
+    it = lean.m.interactions
+    assert it.lazy_passes == 0
+    monkeypatch.setattr(simulation.Runner, "_trace_due", lambda self, t: True)
+    full = run(tmp_path / "full")
+    for name in ("particles.nc", "means.nc", "probe.nc"):
+        with xr.open_dataset(tmp_path / "lean" / name) as a, \
+                xr.open_dataset(tmp_path / "full" / name) as b:
+            assert a.identical(b), name
+    with xr.open_dataset(tmp_path / "lean" / "particles.nc") as p:
+        assert p.sizes["t"] >= 8 and float(np.abs(p["stress_trace"]).max()) > 0
+
+
+def test_lazy_pair_stress_equals_the_computed_one():
+    rng = np.random.default_rng(5)
+    L = 40.0
+    pos = rng.uniform(0, L, (60, 2))
+    radius = np.where(np.arange(60) % 2 == 0, 8.96, 6.4) / 4
+    eager, lazy = PairForces(L, radius), PairForces(L, radius)
+    lazy.want_stress = False
+    f1, f2 = np.zeros_like(pos), np.zeros_like(pos)
+    eager.compute(pos, f1)
+    lazy.compute(pos, f2)
+    pos += 1.0  # the caller's work array changes afterwards
+    assert np.array_equal(f1, f2) and eager.energy == lazy.energy
+    s = lazy.stress
+    assert lazy.lazy_passes == 1 and np.array_equal(s, eager.stress)
+    assert np.abs(s).max() > 0
+    lazy.stress
+    assert lazy.lazy_passes == 1  # computed once
