@@ -87,6 +87,7 @@ import json
 import logging
 import math
 import os
+import shutil
 import signal
 import sys
 import time
@@ -389,12 +390,57 @@ def _write_text_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def prepare(sweep: Sweep) -> dict[str, str]:
-    """Create each point's directory and case.toml (existing ones are kept when they
-    describe the same case); returns name -> status (:func:`point_status`), with
-    "conflict: ..." for a directory whose case.toml no longer matches sweep.toml."""
+def finished_cases(sweep_dirs) -> list[tuple[Case, Path]]:
+    """(case, point directory) of every finished point of the sweeps ``sweep_dirs``."""
     from .config import load_case
 
+    found = []
+    for sd in sweep_dirs or ():
+        sd = Path(sd)
+        if not (sd / SWEEP_FILE).is_file():
+            raise SweepError(f"--reuse {sd}: not a sweep directory (no {SWEEP_FILE})")
+        for d in sorted(x for x in sd.iterdir() if x.is_dir()):
+            if (d / CASE_FILE).is_file() and point_status(d) == "finished":
+                try:
+                    found.append((load_case(d), d))
+                except CaseError:
+                    continue
+    return found
+
+
+def _reuse_output(src: Path, dst: Path) -> None:
+    """Copy a finished point's output/ into ``dst``: netCDF files and checkpoints as
+    hard links where the file system allows (they are never modified in place: an
+    extension writes new files and renames them), the rest (run.log, which is
+    appended to) as copies."""
+    def link_or_copy(a, b):
+        if str(a).endswith((".nc", ".npz")):
+            try:
+                os.link(a, b)
+                return b
+            except OSError:
+                pass
+        return shutil.copy2(a, b)
+
+    tmp = dst / (OUTPUT + ".reuse-tmp")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    shutil.copytree(src / OUTPUT, tmp, copy_function=link_or_copy,
+                    ignore=shutil.ignore_patterns("run.lock"))
+    os.replace(tmp, dst / OUTPUT)
+
+
+def prepare(sweep: Sweep, reuse=None, log=None) -> dict[str, str]:
+    """Create each point's directory and case.toml (existing ones are kept when they
+    describe the same case); returns name -> status (:func:`point_status`), with
+    "conflict: ..." for a directory whose case.toml no longer matches sweep.toml.
+
+    ``reuse``: other sweep directories; a point that has not started and whose case
+    equals a finished point there gets a copy of that point's output (it is then
+    finished, not run again)."""
+    from .config import load_case
+
+    pool = finished_cases(reuse)
     status = {}
     for p in sweep.points:
         d = p.dir(sweep.dir)
@@ -414,7 +460,16 @@ def prepare(sweep: Sweep) -> dict[str, str]:
             head = (f"sweep point {p.name} of {SWEEP_FILE} (written by fpd_fv sweep; "
                     f"edit {SWEEP_FILE}, not this file)")
             _write_text_atomic(f, case_toml(p.data, head))
-        status[p.name] = point_status(d)
+        st = point_status(d)
+        if st == "new" and not (d / OUTPUT).exists():
+            src = next((sd for c, sd in pool if c == p.case), None)
+            if src is not None:
+                _reuse_output(src, d)
+                st = point_status(d)
+                if log is not None:
+                    log(f"{p.name}: reused the finished run of the same case in "
+                        f"{src.parent.name}/{src.name}")
+        status[p.name] = st
     return status
 
 
@@ -664,7 +719,8 @@ def _eta(seconds: float) -> str:
 
 def run_sweep(sweep_dir, client=None, scheduler: str | None = None,
               n_workers: int | None = None, stream=sys.stderr,
-              status_every: float = 30.0, collect_after: bool = True) -> SweepResult:
+              status_every: float = 30.0, collect_after: bool = True,
+              reuse=None) -> SweepResult:
     """Prepare and run every unfinished point of ``SWEEP_DIR`` on dask.distributed.
 
     ``client``: a ``distributed.Client`` to use (kept open); else ``scheduler``, an
@@ -672,10 +728,12 @@ def run_sweep(sweep_dir, client=None, scheduler: str | None = None,
     core) single-threaded worker processes.  Progress (points done / running / failed /
     remaining, ETA) goes to ``stream`` and ``SWEEP_DIR/sweep.log``.  KeyboardInterrupt
     stops the local workers (points keep their checkpoints) and is re-raised.
+    ``reuse``: other sweep directories whose finished points of the same case are
+    copied instead of run (:func:`prepare`).
     """
     sweep = load_sweep(sweep_dir)
     log = _SweepLog(sweep.dir / LOG_FILE, stream)
-    status = prepare(sweep)
+    status = prepare(sweep, reuse, log)
     results: dict[str, dict] = {}
     todo = []
     for p in sweep.points:
@@ -1135,6 +1193,10 @@ def study_arguments(parser: argparse.ArgumentParser, default_out: str,
     parser.add_argument("--docs", type=Path, default=None, metavar="DIR",
                         help="also write a small PNG of the figure into DIR "
                              "(docs/figures for docs/results.md)")
+    parser.add_argument("--reuse", action="append", default=[], metavar="SWEEP_DIR",
+                        help="copy finished points of the same case from another sweep "
+                             "(e.g. results/fig2_drag_vs_phi/sweep) instead of running "
+                             "them")
     if sizes:
         parser.add_argument("--L", type=int, nargs="+", default=None, metavar="L",
                             help="run only these box sizes of the mode's list (the "
@@ -1178,7 +1240,8 @@ def study_out(args, default_out: str) -> Path:
 def run_study_sweep(sweep_dir, args) -> list[dict]:
     """Run (unless --plot-only) and collect a study's sweep; returns collect_rows."""
     if not args.plot_only:
-        run_sweep(sweep_dir, scheduler=args.scheduler, n_workers=args.workers)
+        run_sweep(sweep_dir, scheduler=args.scheduler, n_workers=args.workers,
+                  reuse=getattr(args, "reuse", None))
     sweep = load_sweep(sweep_dir)
     collect(sweep)
     return collect_rows(sweep)
@@ -1212,12 +1275,20 @@ def sweep_main(argv: list[str]) -> int:
     ap.add_argument("--list", action="store_true",
                     help="write the point directories, list them with their state, "
                          "run nothing")
+    ap.add_argument("--reuse", action="append", default=[], metavar="OTHER_SWEEP_DIR",
+                    help="copy the output of finished points of the same case from "
+                         "another sweep instead of running them (repeatable)")
     args = ap.parse_args(argv)
     if args.workers is not None and args.workers < 1:
         _error("--workers must be >= 1")
         return EXIT_USAGE
     try:
         sweep = load_sweep(args.sweep_dir)
+    except CaseError as exc:
+        _error(str(exc))
+        return EXIT_USAGE
+    try:
+        finished_cases(args.reuse)  # a bad --reuse is refused before anything is written
     except CaseError as exc:
         _error(str(exc))
         return EXIT_USAGE
@@ -1233,7 +1304,7 @@ def sweep_main(argv: list[str]) -> int:
     old = signal.signal(signal.SIGTERM, on_term)
     try:
         res = run_sweep(args.sweep_dir, scheduler=args.scheduler, n_workers=args.workers,
-                        status_every=args.status_every)
+                        status_every=args.status_every, reuse=args.reuse)
     except KeyboardInterrupt:
         print("fpd_fv: sweep interrupted; run it again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -333,3 +333,38 @@ def test_cli_list_and_collect(tmp_path):
                          capture_output=True, text=True)
     assert out.returncode == 2 and out.stderr.count("\n") == 1
     assert "did you mean 'phi'" in out.stderr
+
+
+def test_reuse_copies_finished_points_of_the_same_case(tmp_path):
+    """A point whose case equals a finished point of another sweep is copied, not run;
+    the other points run; a bad --reuse is refused with exit 2."""
+    from fpd_fv import cli
+
+    one = """
+[base]
+method = "fpd"
+[base.system]
+L = 32
+[base.run]
+t_end = 40.0
+dt = 0.5
+[base.output]
+particles_every = 0.0
+[grid]
+F = [%s]
+"""
+    a = make_sweep(tmp_path / "a", one % "0.2")
+    assert run_sweep(a, n_workers=1, stream=open(os.devnull, "w")).ok
+    b = make_sweep(tmp_path / "b", one % "0.2, 0.4")
+    res = run_sweep(b, n_workers=1, stream=open(os.devnull, "w"), reuse=[a])
+    assert res.ok
+    assert res.results["F=0.2"]["status"] == "skipped"  # reused: finished before any run
+    assert res.results["F=0.4"]["status"] == "done"
+    sa, sb = summaries(a), summaries(b)
+    assert sb["F=0.2"] == sa["F=0.2"] and set(sb) == {"F=0.2", "F=0.4"}
+    assert "F=0.2: reused the finished run of the same case in a/F=0.2" in \
+        (b / "sweep.log").read_text()
+    # the copy is independent of its source's run.log
+    (a / "F=0.2" / "output" / "run.log").write_text("changed\n")
+    assert (b / "F=0.2" / "output" / "run.log").read_text() != "changed\n"
+    assert cli.main(["sweep", str(b), "--reuse", str(tmp_path / "nope")]) == 2
