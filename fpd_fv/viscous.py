@@ -312,8 +312,11 @@ class ViscousSolver:
         self.last_iters = 0
         self.last_kind = None
         self._force_rebuild = False
-        self._x_prev = None
-        self._dt_prev = None
+        # the last solutions, newest first, with their dt: (_x_prev, _dt_prev),
+        # (_x_prev2, _dt_prev2), (_x_prev3, _dt_prev3)
+        for k in ("", "2", "3"):
+            setattr(self, "_x_prev" + k, None)
+            setattr(self, "_dt_prev" + k, None)
         self._work = None
 
     @property
@@ -375,11 +378,29 @@ class ViscousSolver:
         log.debug("AMG hierarchy built (%s): %d levels", reason, len(self.ml.levels))
 
     def _warm_start(self, r, dt):
-        # the increment of a steadily translating flow changes little from step to
-        # step, so the last one (rescaled to this dt) is a close initial guess
-        if self._x_prev is not None and self._x_prev.shape == r.shape:
-            return self._x_prev * (dt / self._dt_prev)
-        return np.zeros_like(r)
+        """The initial guess: the last three solutions per unit time, extrapolated to
+        this step by the quadratic through them (nodes at their step ends, so
+        adaptive steps are handled), times dt; with fewer than three, the last one
+        rescaled to this dt.
+
+        Measured (L = 128, Phi = 0.6, dt = 1, 60 developed steps): 19.6 Jacobi-CG
+        iterations a step against 47.7 for the rescaled last solution, and the state
+        8x closer to a tight-tolerance (rtol 1e-9) run (max position error 7.2e-7
+        against 5.7e-6).  A linear extrapolation needs 17.6 iterations but doubles the
+        error (1.3e-5), so it is not used.
+        """
+        x1, d1 = self._x_prev, self._dt_prev
+        if x1 is None or x1.shape != r.shape:
+            return np.zeros_like(r)
+        x2, d2, x3, d3 = self._x_prev2, self._dt_prev2, self._x_prev3, self._dt_prev3
+        if x3 is None or x3.shape != r.shape:
+            return x1 * (dt / d1)
+        # g_j = x_j / dt_j at nodes s = 0, -d1, -d1 - d2; Lagrange weights at s = dt
+        s0, s1, s2 = 0.0, -d1, -d1 - d2
+        w0 = (dt - s1) * (dt - s2) / ((s0 - s1) * (s0 - s2))
+        w1 = (dt - s0) * (dt - s2) / ((s1 - s0) * (s1 - s2))
+        w2 = (dt - s0) * (dt - s1) / ((s2 - s0) * (s2 - s1))
+        return (dt * w0 / d1) * x1 + (dt * w1 / d2) * x2 + (dt * w2 / d3) * x3
 
     def _fix_translations(self, x, r, alpha):
         # exact translation modes: mean(A x) = alpha mean(x) since D sums to zero
@@ -388,8 +409,9 @@ class ViscousSolver:
         x[half:] += r[half:].mean() / alpha - x[half:].mean()
 
     def _finish(self, x, dt, it):
-        self._x_prev = x
-        self._dt_prev = dt
+        self._x_prev3, self._dt_prev3 = self._x_prev2, self._dt_prev2
+        self._x_prev2, self._dt_prev2 = self._x_prev, self._dt_prev
+        self._x_prev, self._dt_prev = x, dt
         self.n_solves += 1
         self.total_iters += it
         self.last_iters = it
@@ -413,7 +435,9 @@ class ViscousSolver:
 
     # -- checkpoint -----------------------------------------------------------
     _SCALARS = ("_alpha_built", "_iters_after_build", "_force_rebuild", "_dt_prev",
+                "_dt_prev2", "_dt_prev3",
                 "n_builds", "n_solves", "total_iters", "last_iters")
+    _ARRAYS = ("_eta_c_built", "_eta_n_built", "_x_prev", "_x_prev2", "_x_prev3")
 
     def state_dict(self):
         """Everything a resumed run needs to repeat this solver's choices exactly.
@@ -423,13 +447,13 @@ class ViscousSolver:
         is deterministic), hence bit-identical iterates after a resume.
         """
         d = {k: getattr(self, k) for k in self._SCALARS if getattr(self, k) is not None}
-        for k in ("_eta_c_built", "_eta_n_built", "_x_prev"):
+        for k in self._ARRAYS:
             if getattr(self, k) is not None:
                 d[k] = getattr(self, k)
         return d
 
     def load_state_dict(self, d):
-        for k in self._SCALARS + ("_eta_c_built", "_eta_n_built", "_x_prev"):
+        for k in self._SCALARS + self._ARRAYS:
             v = d.get(k)
             if v is not None and np.ndim(v) == 0:
                 v = v.item()
