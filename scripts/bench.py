@@ -547,7 +547,7 @@ def threads_worker(L, phi, steps, repeats):
     runs = {n: FPD(case, pos.copy(), radius, interactions_for(case, radius)) for n in (1, 2)}
     for n, m in runs.items():  # compile, and leave the overlapping start behind
         numba.set_num_threads(n)
-        for _ in range(3):
+        for _ in range(20):
             m.step(1.0)
     ms = {1: [], 2: []}
     split = {n: {"solve": [], "profile": []} for n in (1, 2)}
