@@ -825,6 +825,7 @@ def _run_on_dask(sweep, todo, res, log, client, scheduler, n_workers, status_eve
         log(f"workers ready after {time.perf_counter() - t0:.1f} s")
 
         futures = {}
+        costs = {p.name: point_cost(p) for p in todo}
         # longest first (LPT): the long near-jamming points do not start last and
         # set the makespan; dask runs higher priorities first
         for p in sorted(todo, key=point_cost, reverse=True):
@@ -855,7 +856,8 @@ def _run_on_dask(sweep, todo, res, log, client, scheduler, n_workers, status_eve
                 log(_point_line(r))
             now = time.perf_counter()
             if done or now - last_status >= status_every:
-                log(_status_line(res, futures, pending, client, start, len(sweep.points)),
+                log(_status_line(res, futures, pending, client, start, len(sweep.points),
+                                 costs),
                     echo=True)
                 last_status = now
     except KeyboardInterrupt:
@@ -891,18 +893,30 @@ def _point_line(r: dict) -> str:
     return f"{name}: {st}: {r.get('error')}"
 
 
-def _status_line(res, futures, pending, client, start, total) -> str:
-    running = 0
+def _status_line(res, futures, pending, client, start, total, costs=None) -> str:
+    """The progress line.  ETA: the elapsed time times the estimated cost
+    (:func:`point_cost`) of the points still pending (running ones at half) over the
+    cost of those finished in this run; with the longest points first, counting
+    points instead would overestimate it many times."""
+    running, keys_running = 0, set()
     with contextlib.suppress(Exception):
         keys = {f.key for f in pending}
-        assigned = sum(k in keys for ks in client.processing().values() for k in ks)
-        running = min(assigned, sum(client.nthreads().values()))
+        keys_running = {k for ks in client.processing().values() for k in ks if k in keys}
+        running = min(len(keys_running), sum(client.nthreads().values()))
     done = res.count("done", "skipped")
     failed = res.count("failed", "busy")
     remaining = total - done - failed
-    ran = res.count("done") + res.count("failed", "busy")
     el = time.perf_counter() - start
-    eta = el / ran * len(pending) if ran else float("nan")
+    if costs:
+        ran_cost = sum(costs.get(futures[f], 0.0) for f in futures
+                       if f not in pending and res.results.get(futures[f], {}).get(
+                           "status") in ("done", "failed", "busy"))
+        left = sum(costs.get(futures[f], 0.0) * (0.5 if f.key in keys_running else 1.0)
+                   for f in pending)
+        eta = el * left / ran_cost if ran_cost > 0 else float("nan")
+    else:
+        ran = res.count("done") + res.count("failed", "busy")
+        eta = el / ran * len(pending) if ran else float("nan")
     return (f"{done}/{total} done, {running} running, {failed} failed, {remaining} "
             f"remaining, elapsed {_eta(el)}, ETA {_eta(eta)}")
 

@@ -368,3 +368,33 @@ F = [%s]
     (a / "F=0.2" / "output" / "run.log").write_text("changed\n")
     assert (b / "F=0.2" / "output" / "run.log").read_text() != "changed\n"
     assert cli.main(["sweep", str(b), "--reuse", str(tmp_path / "nope")]) == 2
+
+
+def test_eta_weights_pending_points_by_cost():
+    """With the longest points first, the ETA scales the elapsed time by the cost
+    still pending (a running point at half) over the cost finished in this run, not
+    by the number of points (which would overestimate it many times here)."""
+    from fpd_fv.sweep import SweepResult, _status_line
+
+    class Fut:
+        def __init__(self, key):
+            self.key = key
+
+    class Client:
+        def processing(self):
+            return {"w1": ["b"]}
+
+        def nthreads(self):
+            return {"w1": 1, "w2": 1}
+
+    fa, fb, fc = Fut("a"), Fut("b"), Fut("c")
+    futures = {fa: "A", fb: "B", fc: "C"}
+    res = SweepResult({"A": {"status": "done"}})
+    costs = {"A": 100.0, "B": 40.0, "C": 10.0}
+    start = time.perf_counter() - 100.0  # 100 s for cost 100 -> 1 s per unit
+    line = _status_line(res, futures, {fb, fc}, Client(), start, 3, costs)
+    assert "1/3 done, 1 running, 0 failed, 2 remaining" in line
+    # left = 40 / 2 + 10 = 30 units -> 30 s (a count-based ETA would say 200 s)
+    eta = line.rsplit("ETA ", 1)[1]
+    from fpd_fv.progress import format_duration
+    assert eta == format_duration(30.0) != format_duration(200.0)
