@@ -22,11 +22,19 @@ shared machine are noisy), each a median over repeats with its spread [min, max]
    give the same forces and the same trajectory from the same start.
 4. Peak memory (RSS) of an FPD run at L = 512 and 1024 (Phi = 0.6), each in a fresh
    process.
+5. Threads: a dense FPD step (Phi = 0.6) at L = 64, 128, 256 (and 512) with 1 and 2
+   Numba threads, interleaved from the same start, per threading layer (OpenMP with
+   sleeping idle threads, OpenMP spinning, workqueue), each in a fresh process: the
+   speedup, the CPU an idle pool burns, and whether both thread counts give the same
+   bits.
 
-Run (one process, about 5 minutes with ``--quick``; the full run about 25 minutes, most
-of it figure 1's explicit run):
+Figures 1-4 run on one Numba thread (``--threads``), like the one-worker FFT unit and
+serial LAMMPS they are measured against.
 
-    python scripts/bench.py [--quick] [--json bench.json] [--only 1,2,3,4]
+Run (about 5 minutes with ``--quick``; the full run about 25 minutes, most of it
+figure 1's explicit run):
+
+    python scripts/bench.py [--quick] [--json bench.json] [--only 1,2,3,4,5]
 
 Reuses scripts/bench_fluid.py (timers) and scripts/bench_particles.py (the RD
 benchmark and its box sizes).
@@ -681,6 +689,9 @@ def main(argv=None):
     ap.add_argument("--t-answer", type=float, default=None,
                     help="simulated time of figure 1 (quick 20, full 600)")
     ap.add_argument("--workdir", default=None, help="where run outputs go (a temp dir)")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="Numba threads of figures 1-4 (default 1: one core per code, "
+                         "as the FFT unit and LAMMPS; figure 5 compares 1 and 2)")
     ap.add_argument("--memory-worker", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--phi", type=float, default=0.6, help=argparse.SUPPRESS)
     ap.add_argument("--threads-worker", type=int, default=None, help=argparse.SUPPRESS)
@@ -694,6 +705,9 @@ def main(argv=None):
                                             a.repeats or 3), default=float))
         return None
     only = {int(x) for x in a.only.split(",")}
+    from fpd_fv import threads
+
+    threads.set_threads(a.threads)
     reps = a.repeats or (3 if a.quick else 5)
     tmp = tempfile.TemporaryDirectory(prefix="fpd_bench_") if a.workdir is None else None
     work = Path(a.workdir or tmp.name)

@@ -132,3 +132,26 @@ def test_steady_power_balance_drag_work_equals_viscous_dissipation(tmp_path):
         assert float(f.t[-1]) == float(p.t[-1]) == 1500.0
     # measured 1.0036 at the default dt (dt = 4, the profile moves 0.09 a step)
     assert diss / power == pytest.approx(1.0, abs=0.01)
+
+
+@pytest.mark.parametrize("F,dt", [(5e-4, 200.0), (0.5, 4.0)])
+def test_steady_force_identity_of_a_lone_probe(F, dt):
+    # SPEC section 3's identity with the counter force kept: at steady motion
+    # (M dV/dt = 0) the fluid force on the probe balances the spread drag,
+    #   fluid_x = -(Omega'_0/Omega_0) F + (Omega_0/L^2) F
+    # (the second term, 0.15 F here, is the uniform -F/L^2 counter force integrated
+    # over phi_0); the inertial term rho sum phi_0 (du/dt + u.grad u) is negligible
+    # at Re = V a / nu = 0.07.  Checks the sign and size of the decomposition's fluid
+    # term (force_x_mean in summary.json).  Measured deviations: 3.8e-6 F (Stokes,
+    # dt = 200) and 4.1e-5 F (F = 0.5, dt = 4, the lattice ripple of a moving probe).
+    # Not at dt = 200 for F = 0.5: the profile then jumps 2 cells a step, and the
+    # identity is off by 9 % (a time-step error the run's max_disp rule excludes).
+    L = 32
+    m = FPD(case(L=L, F=F), [[11.3, 20.1]], [6.4])
+    for h in [20.0] * 10 + [dt] * int(1200 / dt):
+        info = m.step(h)
+    prof = m.prof
+    expect = -prof.om2x[0] / prof.omx[0] * F + prof.omx[0] / L ** 2 * F
+    assert info.solid_fx == 0.0 and prof.omx[0] / L ** 2 > 0.1
+    assert info.fluid_fx == pytest.approx(expect, abs=2e-4 * F)
+    assert abs(info.fluid_fy) < 2e-4 * F
