@@ -826,16 +826,29 @@ def _run_on_dask(sweep, todo, res, log, client, scheduler, n_workers, status_eve
 
         futures = {}
         costs = {p.name: point_cost(p) for p in todo}
-        # longest first (LPT): the long near-jamming points do not start last and
-        # set the makespan; dask runs higher priorities first
-        for p in sorted(todo, key=point_cost, reverse=True):
-            f = client.submit(run_point, str(p.dir(sweep.dir)), key=f"fpd_fv-point-{p.name}",
-                              pure=False, retries=0, priority=int(point_cost(p)))
-            futures[f] = p.name
+        # longest first (LPT), so the long near-jamming points do not start last and
+        # set the makespan.  On a cluster this function started, the points are fed
+        # one per free worker thread: dask assigns submitted tasks to workers' local
+        # queues at once (round robin), so submitting them all would not keep the
+        # order.  On a given cluster (--scheduler, client=: it may scale adaptively
+        # on its queue) all are submitted, ordered by dask priorities.
+        queue = sorted(todo, key=point_cost, reverse=True)
+        feed = cluster is not None
+        pending = set()
+
+        def top_up():
+            slots = max(1, sum(client.nthreads().values())) if feed else len(queue)
+            while queue and len(pending) < slots:
+                p = queue.pop(0)
+                f = client.submit(run_point, str(p.dir(sweep.dir)),
+                                  key=f"fpd_fv-point-{p.name}", pure=False, retries=0,
+                                  priority=int(point_cost(p)))
+                futures[f] = p.name
+                pending.add(f)
+
+        top_up()
         start = time.perf_counter()
-        pending = set(futures)
         last_status = start
-        durations = []
         while pending:
             try:
                 done, pending = wait(pending, timeout=min(status_every, 5.0),
@@ -851,13 +864,12 @@ def _run_on_dask(sweep, todo, res, log, client, scheduler, n_workers, status_eve
                          "error": f"{type(exc).__name__}: {exc} (its checkpoints are kept; "
                                   f"run the sweep again to resume it)"}
                 res.results[name] = r
-                if r.get("status") == "done":
-                    durations.append(r.get("wall", 0.0))
                 log(_point_line(r))
+            top_up()
             now = time.perf_counter()
             if done or now - last_status >= status_every:
                 log(_status_line(res, futures, pending, client, start, len(sweep.points),
-                                 costs),
+                                 costs, [p.name for p in queue]),
                     echo=True)
                 last_status = now
     except KeyboardInterrupt:
@@ -893,11 +905,13 @@ def _point_line(r: dict) -> str:
     return f"{name}: {st}: {r.get('error')}"
 
 
-def _status_line(res, futures, pending, client, start, total, costs=None) -> str:
+def _status_line(res, futures, pending, client, start, total, costs=None,
+                 queued=()) -> str:
     """The progress line.  ETA: the elapsed time times the estimated cost
-    (:func:`point_cost`) of the points still pending (running ones at half) over the
-    cost of those finished in this run; with the longest points first, counting
-    points instead would overestimate it many times."""
+    (:func:`point_cost`) of the points still pending or ``queued`` (not yet
+    submitted; running ones at half) over the cost of those finished in this run;
+    with the longest points first, counting points instead would overestimate it
+    many times."""
     running, keys_running = 0, set()
     with contextlib.suppress(Exception):
         keys = {f.key for f in pending}
@@ -912,11 +926,11 @@ def _status_line(res, futures, pending, client, start, total, costs=None) -> str
                        if f not in pending and res.results.get(futures[f], {}).get(
                            "status") in ("done", "failed", "busy"))
         left = sum(costs.get(futures[f], 0.0) * (0.5 if f.key in keys_running else 1.0)
-                   for f in pending)
+                   for f in pending) + sum(costs.get(n, 0.0) for n in queued)
         eta = el * left / ran_cost if ran_cost > 0 else float("nan")
     else:
         ran = res.count("done") + res.count("failed", "busy")
-        eta = el / ran * len(pending) if ran else float("nan")
+        eta = el / ran * (len(pending) + len(queued)) if ran else float("nan")
     return (f"{done}/{total} done, {running} running, {failed} failed, {remaining} "
             f"remaining, elapsed {_eta(el)}, ETA {_eta(eta)}")
 

@@ -398,3 +398,24 @@ def test_eta_weights_pending_points_by_cost():
     eta = line.rsplit("ETA ", 1)[1]
     from fpd_fv.progress import format_duration
     assert eta == format_duration(30.0) != format_duration(200.0)
+
+
+def test_points_start_longest_first(tmp_path):
+    """On the LocalCluster it starts, the sweep feeds one point per free worker,
+    longest first (LPT): with two workers the third-longest point starts when the
+    first point finishes, before the shortest (submitting all at once let dask's
+    round-robin queue the shortest on the worker that freed up first)."""
+    from datetime import datetime
+
+    root = make_sweep(tmp_path / "s", SWEEP.split("[grid]")[0]
+                      + "[grid]\nt_end = [150.0, 300.0, 450.0, 600.0]\n")
+    res = run_sweep(root, n_workers=2, stream=None, collect_after=False)
+    assert res.ok and res.count("done") == 4
+
+    def started(d):
+        line = (d / "output" / "run.log").read_text().splitlines()[0]
+        return datetime.strptime(line[:23], "%Y-%m-%d %H:%M:%S,%f")
+
+    t = {d.name: started(d) for d in root.iterdir() if (d / "case.toml").is_file()}
+    order = sorted(t, key=t.get)
+    assert order[2:] == ["t_end=300.0", "t_end=150.0"], order
