@@ -190,11 +190,13 @@ def _num(v):
 
 def points_from_rows(rows: Iterable[Mapping], by: Sequence[str] = ("method",),
                      where: Mapping[str, str] | None = None,
-                     phi_min: Mapping[str, float] | float = 0.0):
+                     phi_min: Mapping[str, float] | float = 0.0,
+                     phi_max: Mapping[str, float] | float = math.inf):
     """Group collect rows (sweep.csv rows or :func:`fpd_fv.sweep.collect_rows`) into
     name -> (phi, ratio, ratio_err) arrays.  ``by``: the keys naming a group
     ("method", or "method", "L"); ``where``: key -> value filters (compared as
-    text); ``phi_min``: a bound, or method -> bound ("*" for the rest).  Phi is the
+    text); ``phi_min``, ``phi_max``: a bound, or method -> bound ("*" for the rest;
+    e.g. leave out RD's tunnelling below 0.5, or a box that jams).  Phi is the
     realised area fraction (the requested one where absent)."""
     where = dict(where or {})
     groups: dict[str, list] = {}
@@ -209,14 +211,19 @@ def points_from_rows(rows: Iterable[Mapping], by: Sequence[str] = ("method",),
         if not math.isfinite(phi):
             phi = _num(r.get("phi"))
         method = str(r.get("method", ""))
-        lo = (phi_min if isinstance(phi_min, (int, float))
-              else phi_min.get(method, phi_min.get("*", 0.0)))
-        if not math.isfinite(phi) or phi < lo:
+        lo, hi = _bound(phi_min, method, 0.0), _bound(phi_max, method, math.inf)
+        if not math.isfinite(phi) or phi < lo or phi > hi:
             continue
         name = "/".join(str(r.get(k)) if k == "method" else f"{k}={r.get(k)}" for k in by)
         groups.setdefault(name, []).append((phi, _num(r.get("C_D_ratio")),
                                             _num(r.get("C_D_ratio_err"))))
     return {g: tuple(np.array(c) for c in zip(*v)) for g, v in sorted(groups.items())}
+
+
+def _bound(b, method, default):
+    if isinstance(b, (int, float)):
+        return float(b)
+    return float(b.get(method, b.get("*", default)))
 
 
 def _same_text(a, b):
@@ -228,16 +235,19 @@ def _same_text(a, b):
         return str(a) == str(b)
 
 
-def fit_rows(rows, by=("method",), where=None, phi_min=0.0, mode="both") -> dict:
+def fit_rows(rows, by=("method",), where=None, phi_min=0.0, mode="both",
+             phi_max=math.inf) -> dict:
     """Both fits (``mode`` "free", "shared" or "both") of the grouped rows; returns a
     JSON-ready dict with the model, the selection, the free fits per group and the
     shared fit, and a "skipped" note for each group that could not be fitted."""
-    groups = points_from_rows(rows, by, where, phi_min)
+    groups = points_from_rows(rows, by, where, phi_min, phi_max)
     out = {"model": MODEL, "fit_of": "ln(C_D/C_D1), weights 1/(C_D_ratio_err/C_D_ratio)^2",
            "groups": {g: {"phi": v[0].tolist(), "ratio": v[1].tolist(),
                           "ratio_err": v[2].tolist()} for g, v in groups.items()},
            "selection": {"by": list(by), "where": dict(where or {}),
-                         "phi_min": phi_min}, "free": {}, "skipped": {}}
+                         "phi_min": phi_min,
+                         "phi_max": None if phi_max == math.inf else phi_max},
+           "free": {}, "skipped": {}}
     if mode in ("free", "both"):
         for g, v in groups.items():
             try:
@@ -288,7 +298,7 @@ def _read_rows(path: Path) -> list[dict]:
 
 def fit_main(argv: list[str]) -> int:
     """``fpd_fv fit SWEEP_DIR|sweep.csv [--by KEY ...] [--where KEY=VALUE ...]
-    [--phi-min [METHOD=]PHI ...] [--mode free|shared|both] [--out PATH]``."""
+    [--phi-min [METHOD=]PHI ...] [--phi-max [METHOD=]PHI ...] [--mode free|shared|both] [--out PATH]``."""
     from .cli import write_json_atomic
 
     ap = argparse.ArgumentParser(
@@ -302,6 +312,8 @@ def fit_main(argv: list[str]) -> int:
                     help="use only the points with these values (e.g. F=0.5 L=64)")
     ap.add_argument("--phi-min", nargs="+", default=[], metavar="[METHOD=]PHI",
                     help="leave out points below PHI (for METHOD only, e.g. rd=0.5)")
+    ap.add_argument("--phi-max", nargs="+", default=[], metavar="[METHOD=]PHI",
+                    help="leave out points above PHI (e.g. 0.7: a box that jams)")
     ap.add_argument("--mode", choices=("free", "shared", "both"), default="both")
     ap.add_argument("--out", type=Path, default=None,
                     help="result file (default SWEEP_DIR/fit.json)")
@@ -310,12 +322,14 @@ def fit_main(argv: list[str]) -> int:
     try:
         where = dict(w.split("=", 1) for w in args.where)
         pm: dict[str, float] = {}
-        for s in args.phi_min:
-            m, _, v = s.rpartition("=")
-            pm[m or "*"] = float(v)
+        px: dict[str, float] = {}
+        for bounds, given in ((pm, args.phi_min), (px, args.phi_max)):
+            for s in given:
+                m, _, v = s.rpartition("=")
+                bounds[m or "*"] = float(v)
     except ValueError:
-        print("fpd_fv: error: --where takes KEY=VALUE, --phi-min [METHOD=]PHI",
-              file=sys.stderr)
+        print("fpd_fv: error: --where takes KEY=VALUE, --phi-min and --phi-max "
+              "[METHOD=]PHI", file=sys.stderr)
         return 2
     if not src.exists():
         print(f"fpd_fv: error: {src}: no such sweep directory or file", file=sys.stderr)
@@ -325,7 +339,7 @@ def fit_main(argv: list[str]) -> int:
     except Exception as exc:  # noqa: BLE001 - SweepError, a bad CSV
         print(f"fpd_fv: error: {exc}", file=sys.stderr)
         return 2
-    res = fit_rows(rows, args.by, where, pm or 0.0, args.mode)
+    res = fit_rows(rows, args.by, where, pm or 0.0, args.mode, px or math.inf)
     base = src if src.is_dir() else src.parent
     out = args.out or base / "fit.json"
     write_json_atomic(out, res)

@@ -85,6 +85,13 @@ def test_selection_of_points():
     g = points_from_rows(rows, by=("method", "L"), where={"L": "64"})
     assert sorted(g) == ["fpd/L=64", "rd/L=64"]
     assert points_from_rows(rows, where={"L": "128"}) == {}
+    g = points_from_rows(rows, phi_max=0.6)
+    assert g["fpd"][0].max() <= 0.6 < PHI.max()
+    g = points_from_rows(rows, phi_max={"rd": 0.6})
+    assert g["fpd"][0].max() == PHI.max() and g["rd"][0].max() <= 0.6
+    res = fit_rows(rows, phi_max={"fpd": 0.65})
+    assert res["selection"]["phi_max"] == {"fpd": 0.65}
+    assert res["free"]["fpd"]["phi_max"] <= 0.65
 
 
 def test_fit_rows_and_table():
