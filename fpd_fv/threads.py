@@ -8,10 +8,15 @@ its own entries and every sum is taken in a fixed order, so a run gives the same
 numbers, bit for bit, for any number of threads (tests/test_threads.py).
 
 Threading layer: ``NUMBA_THREADING_LAYER`` when it is set, else :data:`DEFAULT_LAYER`.
-The OpenMP layer is used with ``OMP_WAIT_POLICY=PASSIVE`` (unless set): idle threads
-sleep instead of spin-waiting, so a two-thread run does not burn the core another
-process (a sweep's other worker, say) is using.  See docs/performance.md for the
-measurements behind the choice.
+The OpenMP layer (GNU libgomp) is left at its own default wait policy unless
+``OMP_WAIT_POLICY`` or ``GOMP_SPINCOUNT`` is set: a thread that runs out of work
+spins for a bounded 300 000 iterations (about a millisecond), then sleeps.  The CG's
+parallel regions follow each other within microseconds, so they find the threads
+awake, and an idle pool still uses no CPU.  ``OMP_WAIT_POLICY=PASSIVE`` (sleep at
+once) made every region pay a futex wake-up: two threads were 3.2x *slower* than one
+at L = 64; ``ACTIVE`` (spin for ever) burns a whole core while idle; Numba's
+``workqueue`` layer has no thread pool to reuse and was slower still.  The
+measurements are in docs/performance.md (``scripts/bench.py`` figure 5).
 
 Thread count: ``fpd_fv CASE --threads N``, else the ``FPD_FV_THREADS`` environment
 variable, else every core this process may run on.  Sweep workers run one point
@@ -26,8 +31,6 @@ DEFAULT_LAYER = "omp"
 #: environment variable with the default thread count
 ENV_THREADS = "FPD_FV_THREADS"
 
-# before libgomp is loaded (on the first parallel launch): idle threads sleep
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
 def _configure_layer() -> None:

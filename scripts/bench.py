@@ -532,9 +532,11 @@ def fig4(Ls, phi, workdir):
 
 
 # -- figure 5 ----------------------------------------------------------------------
-#: the threading layers compared: the default (OpenMP, idle threads sleep), OpenMP
-#: with spinning idle threads (its own default), and Numba's built-in workqueue
-LAYERS = (("omp-passive", {"NUMBA_THREADING_LAYER": "omp", "OMP_WAIT_POLICY": "PASSIVE"}),
+#: the threading layers compared: the default (OpenMP at libgomp's own wait policy:
+#: a bounded spin, then sleep), OpenMP with idle threads sleeping at once (PASSIVE)
+#: or spinning for ever (ACTIVE), and Numba's built-in workqueue
+LAYERS = (("omp-default", {"NUMBA_THREADING_LAYER": "omp"}),
+          ("omp-passive", {"NUMBA_THREADING_LAYER": "omp", "OMP_WAIT_POLICY": "PASSIVE"}),
           ("omp-active", {"NUMBA_THREADING_LAYER": "omp", "OMP_WAIT_POLICY": "ACTIVE"}),
           ("workqueue", {"NUMBA_THREADING_LAYER": "workqueue"}))
 
@@ -595,7 +597,8 @@ def fig5(Ls, phi, steps, repeats):
     for name, env in LAYERS:
         for L in Ls:
             e = {k: v for k, v in os.environ.items()
-                 if k not in ("NUMBA_THREADING_LAYER", "OMP_WAIT_POLICY", "NUMBA_NUM_THREADS")}
+                 if k not in ("NUMBA_THREADING_LAYER", "OMP_WAIT_POLICY", "GOMP_SPINCOUNT",
+                              "NUMBA_NUM_THREADS")}
             e.update(env)
             cmd = [sys.executable, __file__, "--threads-worker", str(L), "--phi", str(phi),
                    "--steps", str(steps), "--repeats", str(repeats)]

@@ -134,7 +134,8 @@ def test_threads_option_is_checked_and_logged(tmp_path, monkeypatch, capsys,
 
 
 def test_idle_threads_do_not_spin(tmp_path):
-    # after a parallel kernel, the idle pool must not burn CPU (OMP_WAIT_POLICY)
+    # after a parallel kernel, the idle pool must not burn CPU (libgomp's default
+    # bounded spin; it fails with OMP_WAIT_POLICY=ACTIVE, an unbounded spin)
     code = (
         "import os, time, numpy as np, numba\n"
         "from fpd_fv import threads\n"
@@ -146,7 +147,8 @@ def test_idle_threads_do_not_spin(tmp_path):
         "t0 = time.process_time(); time.sleep(0.5); cpu = time.process_time() - t0\n"
         "print(n, numba.threading_layer(), cpu)\n")
     env = {k: v for k, v in os.environ.items()
-           if k not in ("OMP_WAIT_POLICY", "NUMBA_THREADING_LAYER", "NUMBA_NUM_THREADS")}
+           if k not in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "NUMBA_THREADING_LAYER",
+                        "NUMBA_NUM_THREADS")}
     env["PYTHONPATH"] = str(Path(fpd_fv.__file__).resolve().parents[1])
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=300, cwd=tmp_path, env=env)
