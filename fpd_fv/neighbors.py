@@ -228,6 +228,53 @@ def pair_kernel(kind, pos, radius, L, eps, cutoff, nc, cell_start, order, offset
     return energy, npairs
 
 
+@njit(cache=True)
+def pair_kernel_sorted(kind, pos, radius, L, eps, cutoff, nc, cell_start, order, offsets,
+                       force, stress, want_stress, pair_i, pair_j, pair_f, diag,
+                       ident, ps, rs, fs, ss):
+    """:func:`pair_kernel` on a copy of the particles sorted by cell, for locality.
+
+    The particles are gathered in cell order (``ps``, ``rs`` [N]; ``ident`` = 0..N-1),
+    the pass runs over that copy (``fs``, ``ss``), and forces and stresses are scattered
+    back.  The loop visits the same pairs in the same order and adds the same numbers
+    in the same sequence, so the result equals :func:`pair_kernel`'s bit for bit; only
+    the memory each pair touches is contiguous (cells hold a few particles each, and a
+    cell's neighbours lie next to it), where indexing ``pos`` by particle number jumps
+    through the whole array once N outgrows the caches.  Pairs are reported with the
+    original indices, i < j.
+    """
+    n = pos.shape[0]
+    for a in range(n):
+        i = order[a]
+        ps[a, 0] = pos[i, 0]
+        ps[a, 1] = pos[i, 1]
+        rs[a] = radius[i]
+    energy, npairs = pair_kernel(kind, ps, rs, L, eps, cutoff, nc, cell_start, ident,
+                                 offsets, fs, ss, want_stress, pair_i, pair_j, pair_f, diag)
+    for a in range(n):
+        i = order[a]
+        force[i, 0] = fs[a, 0]
+        force[i, 1] = fs[a, 1]
+    if want_stress:
+        for a in range(n):
+            i = order[a]
+            for p in range(2):
+                for q in range(2):
+                    stress[i, p, q] = ss[a, p, q]
+    for k in range(min(npairs, pair_i.shape[0])):
+        i = order[pair_i[k]]
+        j = order[pair_j[k]]
+        if i < j:
+            pair_i[k] = i
+            pair_j[k] = j
+        else:
+            pair_i[k] = j
+            pair_j[k] = i
+            pair_f[k, 0] = -pair_f[k, 0]
+            pair_f[k, 1] = -pair_f[k, 1]
+    return energy, npairs
+
+
 # ----------------------------------------------------------------------------- results
 
 @dataclass
@@ -319,6 +366,11 @@ class CellList:
         if n != self._n:
             self._order = np.empty(n, dtype=np.int64)
             self._cell_of = np.empty(n, dtype=np.int64)
+            self._ident = np.arange(n, dtype=np.int64)
+            self._ps = np.empty((n, 2))
+            self._rs = np.empty(n)
+            self._fs = np.empty((n, 2))
+            self._ss = np.empty((n, 2, 2))
             self._n = n
             self.reallocations += 1
         build_cells(pos, self.L, self.nc_cells, self._cell_of, self._cell_start,
@@ -326,10 +378,11 @@ class CellList:
 
     def _run(self, kind, pos, radius, epsilon, cutoff, force, stress, pair_i, pair_j, pair_f):
         want_stress = stress is not None
-        energy, npairs = pair_kernel(kind, pos, radius, self.L, float(epsilon), float(cutoff),
-                                     self.nc_cells, self._cell_start, self._order, _OFFSETS,
-                                     force, stress if want_stress else _EMPTY_S, want_stress,
-                                     pair_i, pair_j, pair_f, self._diag)
+        energy, npairs = pair_kernel_sorted(
+            kind, pos, radius, self.L, float(epsilon), float(cutoff), self.nc_cells,
+            self._cell_start, self._order, _OFFSETS, force,
+            stress if want_stress else _EMPTY_S, want_stress, pair_i, pair_j, pair_f,
+            self._diag, self._ident, self._ps, self._rs, self._fs, self._ss)
         self.last_max_overlap = float(self._diag[0])
         return energy, npairs
 

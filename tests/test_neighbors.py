@@ -176,3 +176,31 @@ def test_pair_list_grows_its_buffer():
     np.add.at(force, pairs.j, -pairs.force)
     np.testing.assert_allclose(force, slow.force, rtol=1e-12,
                                atol=1e-12 * np.abs(slow.force).max())
+
+
+@pytest.mark.parametrize("L,n", [(40.0, 3), (90.0, 6), (256.0, 15), (600.0, 36)])
+def test_cell_sorted_pass_equals_the_unsorted_kernel_bit_for_bit(L, n):
+    # CellList runs the pass on a copy sorted by cell (locality at large N); it visits
+    # the same pairs in the same order, so forces, stresses, energy and pairs must
+    # equal the plain kernel's exactly, not just within round-off
+    from fpd_fv.neighbors import _EMPTY_F, _EMPTY_I, _OFFSETS, SOFT36, pair_kernel
+
+    pos, radius = lattice_config(L, n, seed=3)
+    rng = np.random.default_rng(0)
+    pos = pos[rng.permutation(len(pos))]  # particle order unrelated to space
+    cl = CellList(L, R_CUT_MAX)
+    f1, s1 = np.empty_like(pos), np.empty((len(pos), 2, 2))
+    e1 = cl.compute(pos, radius, force=f1, stress=s1)
+    f0, s0, diag = np.empty_like(pos), np.empty((len(pos), 2, 2)), np.zeros(1)
+    e0, _ = pair_kernel(SOFT36, pos, radius, L, 1.0, CUTOFF, cl.nc_cells, cl._cell_start,
+                        cl._order, _OFFSETS, f0, s0, True, _EMPTY_I, _EMPTY_I, _EMPTY_F,
+                        diag)
+    assert np.array_equal(f1, f0) and np.array_equal(s1, s0) and e1 == e0
+    assert cl.last_max_overlap == diag[0] > 0
+    pl = cl.pairs(pos, radius)
+    assert np.all(pl.i < pl.j) and len(pl) > len(pos)
+    # the pair forces add up to each particle's force (force on i from j, j on i)
+    acc = np.zeros_like(pos)
+    np.add.at(acc, pl.i, pl.force)
+    np.add.at(acc, pl.j, -pl.force)
+    np.testing.assert_allclose(acc, f0, rtol=1e-12, atol=1e-12 * np.abs(f0).max())
