@@ -1329,7 +1329,10 @@ def sweep_main(argv: list[str]) -> int:
     def on_term(signum, frame):
         raise KeyboardInterrupt
 
-    old = signal.signal(signal.SIGTERM, on_term)
+    # both installed explicitly, as a single run does: a sweep started from a
+    # background shell job inherits SIGINT ignored, and Ctrl-C / kill -INT must
+    # still stop it the same way
+    old = {sig: signal.signal(sig, on_term) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         res = run_sweep(args.sweep_dir, scheduler=args.scheduler, n_workers=args.workers,
                         status_every=args.status_every, reuse=args.reuse)
@@ -1340,7 +1343,8 @@ def sweep_main(argv: list[str]) -> int:
         _error(str(exc))
         return EXIT_USAGE
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for sig, h in old.items():
+            signal.signal(sig, h)
     return EXIT_OK if res.ok else EXIT_FAILED
 
 

@@ -24,7 +24,7 @@ else:  # pragma: no cover
 
 pytest.importorskip("distributed")
 
-# four lone-probe FPD points of ~2-3 s each (fixed dt: a known step count), with a
+# four lone-probe FPD points of ~2-5 s each (fixed dt: a known step count), with a
 # checkpoint every 0.3 wall seconds so an interruption always leaves one mid-run
 SWEEP = """
 [base]
@@ -32,7 +32,7 @@ method = "fpd"
 [base.system]
 L = 32
 [base.run]
-t_end = 600.0
+t_end = 1200.0
 dt = 0.5
 [base.output]
 checkpoint_every = 0.3
@@ -166,7 +166,7 @@ def test_sweep_completes_on_two_workers(reference):
     assert sorted(s) == NAMES
     for name, summ in s.items():
         assert summ["C_D"] > 0 and not summ["stuck"]
-        assert summ["steps"] == 1200  # 600 / 0.5
+        assert summ["steps"] == 2400  # 1200 / 0.5
         assert (root / name / "case.toml").is_file()
     # kernels were compiled (or loaded) before the runs, with a marker left
     assert list((root / ".warmup").glob("*.done"))
