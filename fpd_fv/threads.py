@@ -13,7 +13,7 @@ The OpenMP layer (GNU libgomp) is left at its own default wait policy unless
 spins for a bounded 300 000 iterations (about a millisecond), then sleeps.  The CG's
 parallel regions follow each other within microseconds, so they find the threads
 awake, and an idle pool still uses no CPU.  ``OMP_WAIT_POLICY=PASSIVE`` (sleep at
-once) made every region pay a futex wake-up: two threads were 3.2x *slower* than one
+once) made every region pay a futex wake-up: two threads were 2.7-3.2x *slower* than one
 at L = 64; ``ACTIVE`` (spin for ever) burns a whole core while idle; Numba's
 ``workqueue`` layer has no thread pool to reuse and was slower still.  The
 measurements are in docs/performance.md (``scripts/bench.py`` figure 5).
@@ -30,7 +30,6 @@ import os
 DEFAULT_LAYER = "omp"
 #: environment variable with the default thread count
 ENV_THREADS = "FPD_FV_THREADS"
-
 
 
 def _configure_layer() -> None:
