@@ -298,7 +298,8 @@ def _read_rows(path: Path) -> list[dict]:
 
 def fit_main(argv: list[str]) -> int:
     """``fpd_fv fit SWEEP_DIR|sweep.csv [--by KEY ...] [--where KEY=VALUE ...]
-    [--phi-min [METHOD=]PHI ...] [--phi-max [METHOD=]PHI ...] [--mode free|shared|both] [--out PATH]``."""
+    [--phi-min [METHOD=]PHI ...] [--phi-max [METHOD=]PHI ...]
+    [--mode free|shared|both] [--out PATH]``."""
     from .cli import write_json_atomic
 
     ap = argparse.ArgumentParser(
@@ -339,7 +340,7 @@ def fit_main(argv: list[str]) -> int:
     except Exception as exc:  # noqa: BLE001 - SweepError, a bad CSV
         print(f"fpd_fv: error: {exc}", file=sys.stderr)
         return 2
-    res = fit_rows(rows, args.by, where, pm or 0.0, args.mode, px or math.inf)
+    res = fit_rows(rows, args.by, where, pm or 0.0, args.mode, phi_max=px or math.inf)
     base = src if src.is_dir() else src.parent
     out = args.out or base / "fit.json"
     write_json_atomic(out, res)

@@ -30,9 +30,10 @@ cutoff, 2 a_max c) by a counting sort, and each pair is visited once: within a c
 (+1,+1), (0,+1).  With nc < 3 these neighbour cells are not distinct (periodic images
 of one another), so all particles go into a single cell and every pair i < j is visited.
 
-Kernels (:func:`build_cells`, :func:`pair_kernel`) are pure ``@njit`` functions writing
-into arrays they are given; :class:`CellList` owns the work arrays and is meant to be built
-once and reused every step.  :func:`pair_forces_bruteforce` is the obvious O(N²) NumPy twin
+Kernels (:func:`build_cells`, :func:`pair_kernel`, :func:`pair_kernel_sorted`) are pure
+``@njit`` functions writing into arrays they are given; :class:`CellList` owns the work
+arrays (the cell-sorted copy included) and is meant to be built once and reused every
+step.  :func:`pair_forces_bruteforce` is the obvious O(N²) NumPy twin
 the tests compare with.
 """
 

@@ -23,10 +23,10 @@ shared machine are noisy), each a median over repeats with its spread [min, max]
 4. Peak memory (RSS) of an FPD run at L = 512 and 1024 (Phi = 0.6), each in a fresh
    process.
 5. Threads: a dense FPD step (Phi = 0.6) at L = 64, 128, 256 (and 512) with 1 and 2
-   Numba threads, interleaved from the same start, per threading layer (OpenMP with
-   sleeping idle threads, OpenMP spinning, workqueue), each in a fresh process: the
-   speedup, the CPU an idle pool burns, and whether both thread counts give the same
-   bits.
+   Numba threads, interleaved from the same start, per threading layer (OpenMP at
+   libgomp's default bounded spin, OpenMP PASSIVE, OpenMP ACTIVE, Numba's workqueue),
+   each in a fresh process: the speedup, the CPU an idle pool burns, and whether both
+   thread counts give the same bits.
 
 Figures 1-4 run on one Numba thread (``--threads``), like the one-worker FFT unit and
 serial LAMMPS they are measured against.
