@@ -14,16 +14,25 @@ Unknowns are ordered ``[u.ravel(), v.ravel()]`` (C order, index ``i*L + j``).  T
 pattern (9 entries a row, columns sorted) is built once; each step only refills the
 data array from eta, in a Numba kernel.
 
-Solver policy (:class:`ViscousSolver`): CG preconditioned either by the diagonal
-(a fused, matrix-free Numba kernel; cheapest wherever the condition number is
-moderate, which covers every time step of a dragged-particle run) or by a pyamg
-smoothed-aggregation V-cycle (for the nearly steady Stokes limit of very large dt) whose hierarchy is built once and reused while eta has
+Solvers (:class:`ViscousSolver`), all CG on the symmetric positive definite A:
+
+- preconditioned by the exact FFT inverse of the *constant*-viscosity operator
+  ``(rho/dt) I - D[eta0]`` (:class:`SpectralPreconditioner`).  Since ``-D[eta]`` lies
+  between ``eta_min`` and ``eta_max`` times ``-D[1]``, the preconditioned condition
+  number is at most ``eta_max/eta_min`` for every dt: the iteration count barely grows
+  with dt, which is what makes large time steps cheap;
+- preconditioned by the diagonal (a fused, matrix-free Numba kernel; the cheapest
+  iteration, but its count grows with ``dt eta_max/rho``);
+- preconditioned by a pyamg smoothed-aggregation V-cycle whose hierarchy is built once
+  and reused while eta has
 changed by less than ``rebuild_eta_change * eta_p`` anywhere and the iteration count
 stays below ``rebuild_iter_factor`` times the count right after the last build.  On
 reuse only the level-0 matrix is swapped (symmetric Gauss-Seidel smoothers read it at
 call time), which keeps the preconditioner symmetric (forward sweeps before,
 backward sweeps after the coarse correction): pyamg's ``change_solve_matrix``
-would rebuild a forward-sweep smoother and break CG.  The uniform (translation)
+would rebuild a forward-sweep smoother and break CG.
+
+The uniform (translation)
 components of the solution are set exactly afterwards, since they are eigenvectors
 of A with eigenvalue rho/dt; that keeps total momentum exact whatever the CG
 tolerance.
@@ -239,6 +248,131 @@ def pcg_jacobi(eta_c, eta_n, alpha, b, x, rtol, maxiter, r, z, p, q, dinv, part)
     return it
 
 
+@njit(cache=True)
+def _spectral_apply(ru, rv, dx, dy, inv_a, c, out_u, out_v):
+    """In Fourier space: z = (r - eta0 c conj(d) (d . r)) / a, component-wise over k.
+
+    ``dx, dy`` are the symbols of the face-to-centre divergence, ``inv_a`` = 1/(alpha +
+    eta0 |d|^2) (the transverse eigenvalue) and ``c`` = eta0 / (alpha + 2 eta0 |d|^2)
+    (the longitudinal part): the exact inverse of ``alpha - D[eta0]``.
+    """
+    m, k = ru.shape
+    for i in range(m):
+        for j in range(k):
+            s = dx[i, j] * ru[i, j] + dy[i, j] * rv[i, j]
+            w = c[i, j] * s
+            out_u[i, j] = (ru[i, j] - dx[i, j].conjugate() * w) * inv_a[i, j]
+            out_v[i, j] = (rv[i, j] - dy[i, j].conjugate() * w) * inv_a[i, j]
+
+
+class SpectralPreconditioner:
+    """Exact inverse of the constant-viscosity operator ``alpha I - D[eta0]`` by FFT.
+
+    With a uniform viscosity the MAC stress divergence is ``eta0 (lap + grad div)``
+    exactly, so in the lattice Fourier basis (divergence symbol ``d_x = e^{i theta_x}
+    - 1``, gradient ``-conj(d)``) the operator is the 2 x 2 Hermitian matrix
+    ``(alpha + eta0 |d|^2) I + eta0 conj(d) d^T``: eigenvalue ``alpha + eta0 |d|^2`` on
+    transverse (divergence-free) modes and ``alpha + 2 eta0 |d|^2`` on longitudinal
+    ones.  Its inverse is symmetric positive definite for alpha > 0, so it is a valid CG
+    preconditioner for the variable-viscosity operator, whose spectrum it brackets:
+    ``min(1, eta_min/eta0) <= x.A x / x.P x <= max(1, eta_max/eta0)``.
+
+    Cost of one application: two real 2D FFTs and two inverse ones of L x L.
+    """
+
+    def __init__(self, L: int, workers: int = 1):
+        self.L = L
+        self.workers = workers
+        tx = 2.0 * np.pi * np.arange(L) / L
+        ty = 2.0 * np.pi * np.arange(L // 2 + 1) / L
+        self.dx = np.ascontiguousarray(np.broadcast_to((np.exp(1j * tx) - 1.0)[:, None],
+                                                       (L, L // 2 + 1)))
+        self.dy = np.ascontiguousarray(np.broadcast_to((np.exp(1j * ty) - 1.0)[None, :],
+                                                       (L, L // 2 + 1)))
+        self.d2 = (np.abs(self.dx) ** 2 + np.abs(self.dy) ** 2)
+        self._key = None
+        self._zh = np.empty((2, L, L // 2 + 1), complex)
+
+    def set(self, alpha: float, eta0: float):
+        """Use ``alpha I - D[eta0]`` (symbols rebuilt only when alpha or eta0 change)."""
+        key = (float(alpha), float(eta0))
+        if key != self._key:
+            self.inv_a = 1.0 / (alpha + eta0 * self.d2)
+            self.c = eta0 / (alpha + 2.0 * eta0 * self.d2)
+            self._key = key
+
+    def apply(self, r: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """out = P^-1 r for flat r = [u, v] (2 L^2)."""
+        import scipy.fft as sfft
+
+        L = self.L
+        rh = sfft.rfft2(r.reshape(2, L, L), workers=self.workers)
+        _spectral_apply(rh[0], rh[1], self.dx, self.dy, self.inv_a, self.c, self._zh[0],
+                        self._zh[1])
+        out.reshape(2, L, L)[...] = sfft.irfft2(self._zh, s=(L, L), workers=self.workers)
+        return out
+
+
+@njit(cache=True)
+def _cg_step(x, r, p, q, a):
+    """x += a p, r -= a q; returns r.r (one fused pass)."""
+    s = 0.0
+    for k in range(x.size):
+        x[k] += a * p[k]
+        rk = r[k] - a * q[k]
+        r[k] = rk
+        s += rk * rk
+    return s
+
+
+@njit(cache=True)
+def _cg_direction(p, z, beta):
+    """p = z + beta p."""
+    for k in range(p.size):
+        p[k] = z[k] + beta * p[k]
+
+
+@njit(cache=True)
+def _dot(a, b):
+    s = 0.0
+    for k in range(a.size):
+        s += a[k] * b[k]
+    return s
+
+
+def pcg_spectral(eta_c, eta_n, alpha, b, x, rtol, maxiter, prec, work):
+    """CG for ``(alpha - D[eta]) x = b`` preconditioned by a :class:`SpectralPreconditioner`.
+
+    x holds the initial guess on entry and the solution on exit; ``work`` is (4, b.size).
+    Stops when |r| <= rtol |b|; returns the number of iterations (-1 at maxiter).
+    One iteration: one stencil pass (:func:`_apply`), one preconditioner application
+    (4 real FFTs), two fused vector passes and one dot product.
+    """
+    r, z, p, q = work
+    _apply(eta_c, eta_n, alpha, x, q)
+    np.subtract(b, q, out=r)
+    tol2 = rtol * rtol * _dot(b, b)
+    rr = _dot(r, r)
+    if rr <= tol2:
+        return 0
+    prec.apply(r, z)
+    p[:] = z
+    rz = _dot(r, z)
+    it = 0
+    while True:
+        if it >= maxiter:
+            return -1
+        _apply(eta_c, eta_n, alpha, p, q)
+        rr = _cg_step(x, r, p, q, rz / _dot(p, q))
+        it += 1
+        if rr <= tol2:
+            return it
+        prec.apply(r, z)
+        rz_new = _dot(r, z)
+        _cg_direction(p, z, rz_new / rz)
+        rz = rz_new
+
+
 class ViscousOperator:
     """CSR matrix ``A = alpha I - D[eta]`` on a fixed pattern, refilled in place.
 
@@ -278,28 +412,30 @@ class ViscousSolver:
     Parameters
     ----------
     L : int
-    kind : {"auto", "amg", "jacobi"}
-        "auto" estimates the condition number of A,
-        ``kappa = (rho/dt + 8 eta_max) / (rho/dt + eta_min (2 pi / L)^2)``, and uses the
-        fused Numba Jacobi-CG when ``kappa <= jacobi_kappa``, AMG-CG otherwise.  Measured
-        (one particle, eta_p = 50, rtol 1e-4, L = 64-256): Jacobi-CG is 2.4-12x faster for
-        dt * eta_max / rho from 0.2 to 200 (kappa up to 1.6e3; its iteration count does
-        not grow with L there), the two break even near kappa ~ 5e4 and AMG wins beyond
-        (the steady Stokes limit of very large dt, kappa ~ 1e5: 114 ms against 161 ms at
-        L = 128).
+    kind : {"auto", "fft", "jacobi", "amg"}
+        "fft": CG preconditioned by the exact FFT inverse of the constant-viscosity
+        operator (:class:`SpectralPreconditioner`, reference viscosity ``eta0``); its
+        condition number is at most eta_max/eta_min whatever dt, so its iteration count
+        hardly grows with dt (7 at dt = 1, 9-10 at dt = 16-32 on dense suspensions
+        against 18 and 78 for Jacobi-CG at dt = 1 and 16).  "jacobi": the fused
+        matrix-free Numba CG with the diagonal preconditioner (cheapest per iteration,
+        its count grows with dt eta_max/rho).  "amg": scipy CG with a reused pyamg
+        smoothed-aggregation V-cycle.  "auto": Jacobi while
+        ``dt eta_max / rho <= fft_above``, FFT-CG beyond (measured crossover, see
+        docs/performance.md).
     rtol : float
         CG tolerance relative to ``|r|``.
     """
 
     def __init__(self, L, kind="auto", rtol=1e-4, maxiter=500, rebuild_eta_change=0.3,
-                 rebuild_iter_factor=2.0, jacobi_kappa=5e4):
+                 rebuild_iter_factor=2.0, fft_above=100.0, eta0=None):
         self._op = None  # the CSR matrix, built on first use (AMG only)
         self.kind = kind
         self.rtol = rtol
         self.maxiter = maxiter
         self.rebuild_eta_change = rebuild_eta_change
         self.rebuild_iter_factor = rebuild_iter_factor
-        self.jacobi_kappa = jacobi_kappa
+        self.fft_above = fft_above
         self.L = L
         self.ml = None
         self._eta_c_built = None
@@ -318,6 +454,10 @@ class ViscousSolver:
             setattr(self, "_x_prev" + k, None)
             setattr(self, "_dt_prev" + k, None)
         self._work = None
+        self._prec = None
+        #: reference viscosity of the FFT preconditioner (None: sqrt(eta_min eta_max),
+        #: which centres the preconditioned spectrum on 1)
+        self.eta0 = eta0
 
     @property
     def op(self):
@@ -334,8 +474,7 @@ class ViscousSolver:
     def choose(self, dt, rho, eta_max, eta_min):
         if self.kind != "auto":
             return self.kind
-        kappa = self.condition_estimate(dt, rho, eta_max, eta_min)
-        return "jacobi" if kappa <= self.jacobi_kappa else "amg"
+        return "jacobi" if dt * eta_max / rho <= self.fft_above else "fft"
 
     def _needs_rebuild(self, eta_c, eta_n, alpha, eta_p):
         if self.ml is None or self._force_rebuild:
@@ -433,6 +572,23 @@ class ViscousSolver:
         self._fix_translations(x, r, alpha)
         return self._finish(x, dt, it)
 
+    def _solve_fft(self, eta_c, eta_n, alpha, dt, r):
+        if self._prec is None:
+            self._prec = SpectralPreconditioner(eta_c.shape[0])
+            self._work_fft = np.empty((4, r.size))
+        eta0 = self.eta0
+        if eta0 is None:
+            eta0 = float(np.sqrt(max(eta_c.max(), eta_n.max()) * min(eta_c.min(), eta_n.min())))
+        self._prec.set(alpha, eta0)
+        x = self._warm_start(r, dt)
+        it = pcg_spectral(eta_c, eta_n, alpha, r, x, self.rtol, self.maxiter, self._prec,
+                          self._work_fft)
+        if it < 0:
+            it = self.maxiter
+            log.warning("viscous FFT-CG stopped after %d iterations", it)
+        self._fix_translations(x, r, alpha)
+        return self._finish(x, dt, it)
+
     # -- checkpoint -----------------------------------------------------------
     _SCALARS = ("_alpha_built", "_iters_after_build", "_force_rebuild", "_dt_prev",
                 "_dt_prev2", "_dt_prev3",
@@ -475,6 +631,8 @@ class ViscousSolver:
         self.last_kind = kind
         if kind == "jacobi":
             return self._solve_jacobi(eta_c, eta_n, alpha, dt, r)
+        if kind == "fft":
+            return self._solve_fft(eta_c, eta_n, alpha, dt, r)
         A = self.op.update(eta_c, eta_n, alpha)
         reason = self._needs_rebuild(eta_c, eta_n, alpha, eta_p)
         if reason:

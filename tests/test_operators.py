@@ -156,8 +156,13 @@ def test_fused_jacobi_cg_solves_and_its_iterations_do_not_grow_with_L(dt):
     assert its[1] <= 1.15 * its[0], its
 
 
-def test_auto_policy_uses_amg_only_near_the_steady_stokes_limit():
+def test_auto_policy_uses_jacobi_at_small_and_fft_at_large_dt():
+    # crossover measured on dense suspensions (docs/performance.md): Jacobi-CG's cheaper
+    # iteration wins while dt eta_max / rho <= 100, FFT-CG's dt-independent count beyond
     s = ViscousSolver(128)
-    assert s.choose(4.0, 1.0, 50.0, 1.0) == "jacobi"
     assert s.choose(0.004, 1.0, 50.0, 1.0) == "jacobi"
-    assert s.choose(2000.0, 1.0, 50.0, 1.0) == "amg"
+    assert s.choose(1.0, 1.0, 50.0, 1.0) == "jacobi"
+    assert s.choose(4.0, 1.0, 50.0, 1.0) == "fft"
+    assert s.choose(2000.0, 1.0, 50.0, 1.0) == "fft"
+    for kind in ("amg", "jacobi", "fft"):
+        assert ViscousSolver(128, kind=kind).choose(4.0, 1.0, 50.0, 1.0) == kind
