@@ -61,7 +61,9 @@ __all__ = [
 CASE_FILE = "case.toml"
 METHODS = ("fpd", "rd")
 SCHEMES = ("implicit", "explicit")
-SOLVER_KINDS = ("auto", "amg", "jacobi")
+SOLVER_KINDS = ("auto", "amg", "jacobi", "fft")
+#: pressure correction of the implicit scheme (fpd_fv.fluid.PROJECTIONS)
+PROJECTIONS = ("rotational", "standard")
 
 #: The published explicit FPD step (SPEC §3) and its fraction of the diffusion limit.
 EXPLICIT_DT = 0.004
@@ -170,6 +172,7 @@ class Solver:
     maxiter: int
     rebuild_eta_change: float
     rebuild_iter_factor: float
+    projection: str = "rotational"
 
 
 @dataclass(frozen=True)
@@ -286,6 +289,7 @@ _SECTIONS: dict[str, tuple[type, tuple[_Key, ...]]] = {
         _Key("maxiter", "int", 500, lo=1),
         _Key("rebuild_eta_change", "float", 0.3, **_POS),
         _Key("rebuild_iter_factor", "float", 2.0, lo=1.0, lo_open=True),
+        _Key("projection", "choice", "rotational", choices=PROJECTIONS),
     )),
     "output": (Output, (
         _Key("probe_every", "int", 1, lo=1),
@@ -580,6 +584,13 @@ def _build(d: Mapping[str, Any], case_dir: Path | None, source: str) -> Case:
     if run["dt_init"] > run["dt_max"]:
         raise chk.fail(f"[run] dt_init = {_show(run['dt_init'])}: ",
                        f"must be <= dt_max (= {_num(run['dt_max'])})")
+    if scheme == "explicit" and "projection" in (d.get("solver") or {}) \
+            and values["solver"]["projection"] != "standard":
+        raise chk.fail(f"[solver] projection = {_show(values['solver']['projection'])}: ",
+                       'must be "standard" with scheme = "explicit" (the rotational '
+                       "correction belongs to the implicit scheme)")
+    if scheme == "explicit":
+        values["solver"]["projection"] = "standard"
     if method == "fpd" and scheme == "explicit":
         limit = fluid["rho"] / (4.0 * fluid["eta_p"])
         if run["dt"] is None:

@@ -18,10 +18,26 @@ written for the increment dv = v* - v^n.
 "explicit" (the published scheme): dv = (dt/rho) (E^n + D[eta] v^n - grad p^n).
 
 Then v* = v^n + dv; (dt/(a0 rho)) lap phi = div v*; v^{n+1} = v* - (dt/(a0 rho)) grad phi;
-p^{n+1} = p^n + phi (incremental pressure correction; a0 = 1 for the explicit scheme).
+and the pressure update
 
-At a steady state E^n = E^{n-1}, dv^{n-1} = 0 and r = 0, so dv = 0 and phi = 0
-whatever dt or the solver tolerance: the steady solution carries no splitting or
+    p^{n+1} = p^n + phi - chi eta div v*      (eta at the centres, where div v* lives)
+
+chi = 0 is the standard incremental correction (always so for the explicit scheme,
+where a0 = 1); chi = 1 its rotational form (Timmermans, Minev & van de Vosse 1996;
+Guermond, Minev & Shen, CMAME 195, 6011 (2006); with a variable viscosity Deteix &
+Yakoubi 2018), the implicit default.  Why it matters here: the step solves with
+D[eta] v* where the coupled scheme has D[eta] v^{n+1}, and v* - v^{n+1} =
+(dt/(a0 rho)) grad phi, so the momentum balance carries the splitting term
+(dt/(a0 rho)) D[eta] grad phi.  For a uniform viscosity D grad phi = 2 eta grad lap phi
+= 2 eta (a0 rho/dt) grad div v*, a pure gradient; the rotational term moves (half of) it
+into the pressure, where it does no harm.  Inside near-rigid particles (eta = eta_p)
+this is most of the splitting term: on correlated windows of dense suspensions
+(L = 64, Phi = 0.5, the probe's displacement over T = 2000 against dt = 0.25) the
+standard form is off by 0.20 %, 1.0 %, 3.5 % at dt = 4, 8, 16, the rotational form
+by 0.024 %, 0.076 %, 0.21 % (docs/performance.md).
+
+At a steady state E^n = E^{n-1}, dv^{n-1} = 0 and r = 0, so dv = 0, phi = 0 and
+div v* = 0 whatever dt, the correction or the solver tolerance: the steady solution carries no splitting or
 iteration error.  Total momentum: every term of r sums to zero over the lattice
 (given sum f = 0), so sum v stays zero to round-off.
 """
@@ -35,6 +51,9 @@ from .poisson import Projector
 from .viscous import ViscousSolver
 
 SCHEMES = ("implicit", "explicit")
+#: pressure corrections of the implicit scheme and their factor chi in
+#: p^{n+1} = p^n + phi - chi eta div v*  (0: the standard incremental form)
+PROJECTIONS = {"standard": 0.0, "rotational": 1.0}
 
 
 @njit(cache=True)
@@ -90,12 +109,15 @@ class Fluid:
     scheme : "implicit" or "explicit"
     solver : ViscousSolver or None (built with defaults when None)
     advect : include the advection term (False gives the unsteady Stokes equation)
+    rotational : chi of the pressure update (implicit scheme only; see the module
+        docstring and :data:`PROJECTIONS`)
     """
 
-    def __init__(self, L, rho=1.0, scheme="implicit", solver=None, advect=True):
+    def __init__(self, L, rho=1.0, scheme="implicit", solver=None, advect=True, rotational=0.0):
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
         self.L, self.rho, self.scheme, self.advect = L, float(rho), scheme, advect
+        self.rotational = float(rotational)
         shape = (L, L)
         self.u, self.v, self.p = np.zeros(shape), np.zeros(shape), np.zeros(shape)
         self.nx, self.ny = np.zeros(shape), np.zeros(shape)
@@ -170,6 +192,9 @@ class Fluid:
             self.last_iters, self.last_kind = 0, "explicit"
         phi = self.proj.project(u, v, dt_eff / rho)
         self.p += phi
+        if self.rotational and self.scheme == "implicit":
+            # rotational pressure correction: p^{n+1} = p^n + phi - chi eta div v*
+            self.p -= self.rotational * eta_c * self.proj.div
         grad_center_to_faces(self.p, self.gx, self.gy)
         if self.scheme == "implicit":
             _store_increment(u, v, self.uold, self.vold, self.dprev)

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..fluid import Fluid
+from ..fluid import PROJECTIONS, Fluid
 from ..profile import Profiles, shape_factors
 from ..viscous import ViscousSolver
 from . import StepInfo, register
@@ -83,7 +83,8 @@ class FPD:
         self.solver = ViscousSolver(L, kind=case.solver_kind, rtol=s.rtol, maxiter=s.maxiter,
                                     rebuild_eta_change=s.rebuild_eta_change,
                                     rebuild_iter_factor=s.rebuild_iter_factor)
-        self.fluid = Fluid(L, self.rho, self.scheme, self.solver)
+        self.fluid = Fluid(L, self.rho, self.scheme, self.solver,
+                           rotational=PROJECTIONS[s.projection])
         self._fx, self._fy = np.zeros((L, L)), np.zeros((L, L))
         om, om2 = shape_factors(self.radius[0], self.xi)
         self.Omega0, self.Omega0p = om, om2
