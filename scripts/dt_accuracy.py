@@ -1,0 +1,146 @@
+"""Time-step accuracy of dense FPD on correlated windows.
+
+What it shows: from one developed state (the run from the random start to ``t_dev``
+with the default scheme), the probe's displacement over the same window
+``[t_dev, t_dev + T]`` for several time-step settings against a reference at
+dt = 0.25: the error of the mean probe velocity, and its order in dt.  One long run
+against another of a chaotic suspension would measure the chaos; a shared start and a
+shared window measure the scheme.
+
+Settings compared (all through the adaptive rule of the run loop: growth 1.1 from
+dt = 1 at the window start, cfl 0.5, max_disp 0.1, capped at dt_max):
+
+- ``ref``: rotational correction, dt_max = 0.25;
+- ``old``: the previous default (standard correction, Jacobi-CG, dt_max = 1);
+- ``rot-<dt>``: rotational correction, automatic solver, dt_max = dt;
+- ``std-<dt>``: standard correction, automatic solver, dt_max = dt.
+
+Usage::
+
+    python scripts/dt_accuracy.py --L 64 --phi 0.5 0.65 0.7 --T 4000 [--out FILE.csv]
+
+Cost: the reference dominates (4 steps per unit time); L = 64: ~1 min per phi at
+T = 4000, L = 128: ~3 min at T = 3000, L = 256: ~6 min at T = 2000 (one core).
+Output: one CSV row per (L, phi, setting) and a Markdown table on stdout.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fpd_fv.config import Case
+from fpd_fv.methods import get_method
+from fpd_fv.simulation import initial_state, interactions_for, single_threaded_blas
+from fpd_fv.threads import set_threads
+
+GROWTH, CFL, MAX_DISP = 1.1, 0.5, 0.1
+
+
+def model(L, phi, projection, solver, seed=1):
+    case = Case.from_dict({"system": {"L": L, "phi": phi, "seed": seed},
+                           "method": {"solver": solver},
+                           "solver": {"projection": projection}})
+    pos, radius, _ = initial_state(case)
+    return get_method("fpd")(case, pos, radius, interactions_for(case, radius))
+
+
+def advance(m, T, dt_max, dt=0.05):
+    """Adaptive steps over [t, t + T] (the run loop's rule); returns (dx, steps, iters)."""
+    t_end = m.t + T
+    x0 = m.pos[0, 0]
+    n = iters = 0
+    while m.t < t_end - 1e-9:
+        dt = min(dt_max, GROWTH * dt, m.max_dt(CFL, MAX_DISP), t_end - m.t)
+        info = m.step(dt)
+        n += 1
+        iters += info.solver_iters
+    return m.pos[0, 0] - x0, n, iters / max(n, 1)
+
+
+SETTINGS = {"ref": ("rotational", "auto", 0.25), "old": ("standard", "jacobi", 1.0)}
+
+
+def settings(dts):
+    out = dict(SETTINGS)
+    for d in dts:
+        out[f"rot-{d:g}"] = ("rotational", "auto", d)
+    for d in dts:
+        if d <= 8:
+            out[f"std-{d:g}"] = ("standard", "auto", d)
+    return out
+
+
+def window(L, phi, T, t_dev, dts, seed=1):
+    dev = model(L, phi, "rotational", "auto", seed)
+    t0 = time.perf_counter()
+    advance(dev, t_dev, 16.0)
+    state = {k: np.array(v, copy=True) for k, v in dev.state_dict().items()}
+    rows = []
+    print(f"# L={L} phi={phi}: developed to t={dev.t:g} in {time.perf_counter() - t0:.0f} s",
+          file=sys.stderr, flush=True)
+    for name, (proj, solver, dt_max) in settings(dts).items():
+        m = model(L, phi, proj, solver, seed)
+        m.load_state_dict({k: v.copy() for k, v in state.items()})
+        t0 = time.perf_counter()
+        dx, n, it = advance(m, T, dt_max, dt=min(1.0, dt_max))
+        wall = time.perf_counter() - t0
+        rows.append(dict(L=L, phi=phi, N=m.N, seed=seed, t_dev=t_dev, T=T, setting=name,
+                         projection=proj, solver=solver, dt_max=dt_max, dx=dx, V=dx / T,
+                         steps=n, iters=round(it, 2), wall_s=round(wall, 2),
+                         sim_per_wall=round(T / wall, 2)))
+        print(f"  {name:8s} dx={dx:.7f} steps={n} iters={it:.1f} wall={wall:.1f}s",
+              file=sys.stderr, flush=True)
+    ref = rows[0]["dx"]
+    for r in rows:
+        r["rel_err"] = r["dx"] / ref - 1.0
+    rot = [(r["dt_max"], abs(r["rel_err"])) for r in rows
+           if r["setting"].startswith("rot-") and r["dt_max"] >= 4]
+    if len(rot) >= 2:
+        d, e = np.array(rot).T
+        order = float(np.polyfit(np.log(d), np.log(np.maximum(e, 1e-12)), 1)[0])
+        for r in rows:
+            r["order_rot"] = round(order, 2)
+    return rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--L", type=int, nargs="+", default=[64])
+    ap.add_argument("--phi", type=float, nargs="+", default=[0.5, 0.65, 0.7])
+    ap.add_argument("--T", type=float, default=None,
+                    help="window length (default 4000 at L = 64, 3000 at 128, 2000 at 256)")
+    ap.add_argument("--t-dev", type=float, default=5000.0, help="development time")
+    ap.add_argument("--dts", type=float, nargs="+", default=[4.0, 8.0, 16.0, 32.0])
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--out", type=Path, default=None, help="CSV file (appended to)")
+    a = ap.parse_args(argv)
+    set_threads(1)
+    rows = []
+    with single_threaded_blas():
+        for L in a.L:
+            T = a.T or {64: 4000.0, 128: 3000.0}.get(L, 2000.0)
+            for phi in a.phi:
+                new = window(L, phi, T, a.t_dev, a.dts, a.seed)
+                rows += new
+                if a.out is not None:
+                    exists = a.out.exists()
+                    with open(a.out, "a", newline="") as fh:
+                        w = csv.DictWriter(fh, fieldnames=list(new[0]), extrasaction="ignore")
+                        if not exists:
+                            w.writeheader()
+                        w.writerows(new)
+    print("| L | Φ | N | setting | dt_max | probe dx | error vs dt=0.25 | steps | CG its | sim t / wall s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['L']} | {r['phi']} | {r['N']} | {r['setting']} | {r['dt_max']:g} | "
+              f"{r['dx']:.5f} | {100 * r['rel_err']:+.3f} % | {r['steps']} | {r['iters']:.1f} | "
+              f"{r['sim_per_wall']:.1f} |")
+
+
+if __name__ == "__main__":
+    main()
