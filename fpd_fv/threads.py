@@ -19,8 +19,15 @@ at L = 64; ``ACTIVE`` (spin for ever) burns a whole core while idle; Numba's
 measurements are in docs/performance.md (``scripts/bench.py`` figure 5).
 
 Thread count: ``fpd_fv CASE --threads N``, else the ``FPD_FV_THREADS`` environment
-variable, else every core this process may run on.  Sweep workers run one point
-each on one thread (one worker process per core).
+variable, else ``OMP_NUM_THREADS`` or ``NUMBA_NUM_THREADS`` (the first integer), else
+**one thread**; never more than the cores in this process's CPU affinity mask (a batch
+scheduler's allocation).  One is the default because a second OpenMP thread only pays
+on an idle core: the dense FPD step at its default dt is dominated by FFTs and serial
+stencils (the parallel loops are the profile sampling and the velocity average), so two
+threads gain little on an idle machine, while beside a competing process a spinning
+thread loses its core and the step runs several times slower (docs/performance.md,
+``scripts/bench.py`` figure 5).  Sweep workers run one point each on one thread (one
+worker process per core).
 """
 from __future__ import annotations
 
@@ -57,18 +64,30 @@ def max_threads() -> int:
     return int(numba.config.NUMBA_NUM_THREADS)
 
 
+def _env_count(name: str) -> int | None:
+    """The integer in environment variable ``name`` (OMP_NUM_THREADS may be a list:
+    its first entry), None when unset or empty; ValueError when not an integer >= 1."""
+    raw = os.environ.get(name, "").strip()
+    if not raw:
+        return None
+    first = raw.split(",")[0].strip()
+    try:
+        n = int(first)
+    except ValueError:
+        raise ValueError(f"{name}={raw!r}: must be an integer >= 1") from None
+    if n < 1:
+        raise ValueError(f"{name}={raw!r}: must be an integer >= 1")
+    return n
+
+
 def default_threads() -> int:
-    """FPD_FV_THREADS if set (an integer >= 1), else the available cores."""
-    raw = os.environ.get(ENV_THREADS, "").strip()
-    if raw:
-        try:
-            n = int(raw)
-        except ValueError:
-            raise ValueError(f"{ENV_THREADS}={raw!r}: must be an integer >= 1") from None
-        if n < 1:
-            raise ValueError(f"{ENV_THREADS}={raw!r}: must be an integer >= 1")
-        return n
-    return available_cores()
+    """FPD_FV_THREADS, else OMP_NUM_THREADS, else NUMBA_NUM_THREADS (each an integer
+    >= 1), else 1; at most the cores of the affinity mask."""
+    for name in (ENV_THREADS, "OMP_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        n = _env_count(name)
+        if n is not None:
+            return min(n, available_cores())
+    return 1
 
 
 def set_threads(n: int | None = None) -> int:
@@ -79,7 +98,7 @@ def set_threads(n: int | None = None) -> int:
     n = default_threads() if n is None else int(n)
     if n < 1:
         raise ValueError(f"threads = {n}: must be >= 1")
-    n = min(n, max_threads())
+    n = min(n, max_threads(), available_cores())
     numba.set_num_threads(n)
     return n
 

@@ -51,3 +51,35 @@ def test_rotational_correction_removes_the_large_dt_bias(developed):
     err_rot = abs(disp["rotational", 8.0] / ref - 1)
     assert err_rot < 2e-3, disp
     assert err_rot < err_std / 5, (err_std, err_rot)
+
+
+def _bounded(state, chi, dt_max, steps=150):
+    """Steps from ``state`` with the rotational factor ``chi``, dt growing by 1.1 from 1
+    to dt_max (no cfl or max_disp bound); False at the first runaway velocity."""
+    m = _model("rotational", phi=0.65)
+    m.load_state_dict({k: v.copy() for k, v in state.items()})
+    m.fluid.rotational = chi
+    m.solver.maxiter = 200
+    dt = 1.0
+    with np.errstate(all="ignore"):
+        for _ in range(steps):
+            dt = min(dt_max, 1.1 * dt)
+            m.step(dt)
+            u = m.fluid.max_speed()
+            if not np.isfinite(u) or u > 10.0:
+                return False
+    return True
+
+
+def test_stability_bound_of_the_rotational_factor():
+    # measured at L = 64, Phi = 0.65 (docs/performance.md): chi <= 2 stays bounded at
+    # dt = 16 and 64, chi = 2.5 and 3 blow up within 100 steps at dt = 16; the default
+    # chi = 1 sits at half the bound.  (Every chi, 0 included, blows up at dt = 256:
+    # that is the explicit contact forces, which the max_disp rule keeps away from.)
+    m = _model("rotational", phi=0.65)
+    _advance(m, 1500.0, 8.0)
+    state = _state(m)
+    for dt_max in (16.0, 64.0):
+        assert _bounded(state, 1.0, dt_max)
+        assert _bounded(state, 2.0, dt_max)
+    assert not _bounded(state, 3.0, 16.0)

@@ -156,3 +156,32 @@ def test_idle_threads_do_not_spin(tmp_path):
     n, layer, cpu = r.stdout.split()
     assert layer == threads.DEFAULT_LAYER or n == "1"
     assert float(cpu) < 0.05  # of 0.5 s asleep: a spinning pool would use ~0.5 s
+
+
+def test_default_thread_count_honours_the_environment_and_the_affinity_mask(monkeypatch):
+    for name in (threads.ENV_THREADS, "OMP_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        monkeypatch.delenv(name, raising=False)
+    assert threads.default_threads() == 1  # one thread unless asked
+    cores = threads.available_cores()
+    monkeypatch.setenv("NUMBA_NUM_THREADS", "2")
+    assert threads.default_threads() == min(2, cores)
+    monkeypatch.setenv("OMP_NUM_THREADS", "1,1")  # a nested list: its first entry
+    assert threads.default_threads() == 1
+    monkeypatch.setenv(threads.ENV_THREADS, "64")  # capped by the affinity mask
+    assert threads.default_threads() == cores
+    monkeypatch.setenv("OMP_NUM_THREADS", "x")
+    monkeypatch.delenv(threads.ENV_THREADS)
+    with pytest.raises(ValueError, match="OMP_NUM_THREADS"):
+        threads.default_threads()
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="needs sched_setaffinity")
+def test_a_one_core_affinity_mask_gives_one_thread(tmp_path):
+    code = ("import os; os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})\n"
+            "from fpd_fv import threads\n"
+            "print(threads.set_threads(8))\n")
+    env = dict(os.environ, PYTHONPATH=str(Path(fpd_fv.__file__).resolve().parents[1]))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120, cwd=tmp_path, env=env)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "1"
