@@ -23,14 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .errors import CheckpointError
+from .files import fsync_dir
 
 NAME = "checkpoint.npz"
 PREV = "checkpoint.prev.npz"
 _FREE_KEYS = ("t_end", "progress_every", "log_every")
-
-
-class CheckpointError(Exception):
-    """A checkpoint that cannot be used; the message says which file and why."""
 
 
 def fingerprint(case) -> str:
@@ -38,20 +36,6 @@ def fingerprint(case) -> str:
     for k in _FREE_KEYS:
         d.get("run", {}).pop(k, None)
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
-
-
-def fsync_dir(path: Path):
-    """fsync a directory so that a rename in it is durable (best effort)."""
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 def save(outdir, state: dict, case, step: int, t: float) -> Path:
@@ -129,98 +113,3 @@ def load(outdir, case):
     if errors:
         raise CheckpointError("; ".join(errors) + "; use --overwrite to start over")
     raise CheckpointError("no checkpoint in output/")
-
-
-class RunLock:
-    """``output/run.lock`` holding the pid and host of the running process.
-
-    A second run on the same case directory is refused with the holder named; a lock
-    left by a dead process on this host is recognised as stale and taken over.
-    """
-
-    def __init__(self, outdir):
-        self.path = Path(outdir) / "run.lock"
-        self.held = False
-        self.stale = None
-
-    def check(self):
-        """Raise CheckpointError if a live process holds the lock (creates nothing)."""
-        import socket
-
-        if not self.path.exists():
-            return
-        holder = self._holder()
-        if self._is_stale(holder, socket.gethostname()):
-            return  # acquire() will take it over
-        raise CheckpointError(self._held_message(holder))
-
-    def acquire(self):
-        import socket
-
-        me = {"pid": os.getpid(), "host": socket.gethostname()}
-        for _ in range(2):
-            try:
-                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                holder = self._holder()
-                if self._is_stale(holder, me["host"]):
-                    self.stale = holder or {"pid": "unknown", "host": "unknown"}
-                    self.path.unlink(missing_ok=True)
-                    continue
-                raise CheckpointError(self._held_message(holder)) from None
-            with os.fdopen(fd, "w") as f:
-                json.dump(me, f)
-            self.held = True
-            return self
-        raise CheckpointError("could not take output/run.lock")
-
-    #: an unreadable lock file older than this [s] is stale (its writer died between
-    #: creating and filling it); a younger one may be being written right now
-    UNREADABLE_STALE_AFTER = 10.0
-
-    def _is_stale(self, holder, host) -> bool:
-        """A lock of a dead process on this host, or an old unreadable lock file.  A
-        live pid, or any lock of another host (whose pids cannot be checked), holds."""
-        if holder is None:
-            import time
-
-            try:
-                age = time.time() - self.path.stat().st_mtime
-            except FileNotFoundError:
-                return True
-            return age > self.UNREADABLE_STALE_AFTER
-        return holder.get("host") == host and not _alive(holder.get("pid"))
-
-    def _held_message(self, holder) -> str:
-        who = (f"pid {holder.get('pid')} on host {holder.get('host')}" if holder
-               else "an unknown process (output/run.lock is being written)")
-        return (f"{self.path.parent.parent.name}/ is already being run by {who} (lock file "
-                f"output/run.lock; remove it only if that process is gone)")
-
-    def _holder(self):
-        try:
-            holder = json.loads(self.path.read_text())
-        except (OSError, ValueError):
-            return None
-        return holder if isinstance(holder, dict) and "pid" in holder else None
-
-    def release(self):
-        if self.held:
-            self.path.unlink(missing_ok=True)
-            self.held = False
-
-    def __enter__(self):
-        return self.acquire()
-
-    def __exit__(self, *exc):
-        self.release()
-
-
-def _alive(pid) -> bool:
-    try:
-        os.kill(int(pid), 0)
-    except (TypeError, ValueError, ProcessLookupError):
-        return False
-    except PermissionError:
-        return True
-    return True

@@ -22,7 +22,7 @@ The schema (lattice units: spacing 1, time rho/eta_s)::
                 progress_every, log_every
     [solver]    rtol, maxiter, rebuild_eta_change, rebuild_iter_factor
     [rd]        zeta_A, zeta_B      (optional RD friction overrides; absent: the
-                                     calibration table, fpd_fv.calibration)
+                                     drag table, fpd_fv.friction)
 
 Rules beyond a key's own range (each reported against the key named first):
 
@@ -32,8 +32,13 @@ Rules beyond a key's own range (each reported against the key named first):
 - FPD with ``scheme = "explicit"``: ``[run] dt <= rho/(4*eta_p)``, the explicit
   diffusion limit (SPEC §3).  Left out, dt defaults to ``min(0.004, 0.2*rho/eta_p)``:
   the published 0.004 at the default eta_p = 50 (0.8 of the limit), and 0.8 of the
-  limit when a stiffer eta_p would make 0.004 unstable.  For the implicit scheme (and
-  RD) an absent dt means adaptive stepping and ``case.run.dt`` is ``None``.
+  limit when a stiffer eta_p would make 0.004 unstable.  For the implicit scheme, and
+  for RD whatever its ``scheme`` (RD has no fluid step: the scheme has no meaning
+  there), an absent dt means adaptive stepping and ``case.run.dt`` is ``None``.
+  ``case.run.dt`` is the one source of a fixed step (:mod:`fpd_fv.timestep`).
+
+The method names come from the registry (:data:`fpd_fv.methods.METHODS`); the
+scheme names and the explicit step are defined here and nowhere else.
 """
 
 from __future__ import annotations
@@ -48,6 +53,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
+from .errors import CaseError
+from .methods import METHODS
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - exercised on Python 3.10 only
@@ -59,7 +67,6 @@ __all__ = [
 ]
 
 CASE_FILE = "case.toml"
-METHODS = ("fpd", "rd")
 SCHEMES = ("implicit", "explicit")
 SOLVER_KINDS = ("auto", "amg", "jacobi")
 
@@ -68,17 +75,6 @@ EXPLICIT_DT = 0.004
 EXPLICIT_DT_SAFETY = 0.8
 #: default [run] dt_max of FPD with host particles (phi > 0); 4.0 for the lone probe
 DENSE_FPD_DT_MAX = 1.0
-
-
-class CaseError(Exception):
-    """A case that cannot be run; ``str(err)`` is one line for the user."""
-
-    def __init__(self, message: str):
-        super().__init__(message)
-        self.message = message
-
-    def __str__(self) -> str:
-        return self.message
 
 
 # --------------------------------------------------------------------------- sections

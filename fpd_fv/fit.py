@@ -29,14 +29,14 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
-import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
 import numpy as np
+
+from .errors import EXIT_FAILED, EXIT_OK, EXIT_USAGE, error
 
 __all__ = ["divergence_law", "GroupFit", "SharedFit", "fit_free", "fit_shared",
            "points_from_rows", "fit_rows", "fit_main", "MODEL"]
@@ -300,7 +300,7 @@ def fit_main(argv: list[str]) -> int:
     """``fpd_fv fit SWEEP_DIR|sweep.csv [--by KEY ...] [--where KEY=VALUE ...]
     [--phi-min [METHOD=]PHI ...] [--phi-max [METHOD=]PHI ...]
     [--mode free|shared|both] [--out PATH]``."""
-    from .cli import write_json_atomic
+    from .files import write_json_atomic
 
     ap = argparse.ArgumentParser(
         prog="fpd_fv fit",
@@ -329,17 +329,16 @@ def fit_main(argv: list[str]) -> int:
                 m, _, v = s.rpartition("=")
                 bounds[m or "*"] = float(v)
     except ValueError:
-        print("fpd_fv: error: --where takes KEY=VALUE, --phi-min and --phi-max "
-              "[METHOD=]PHI", file=sys.stderr)
-        return 2
+        error("--where takes KEY=VALUE, --phi-min and --phi-max [METHOD=]PHI")
+        return EXIT_USAGE
     if not src.exists():
-        print(f"fpd_fv: error: {src}: no such sweep directory or file", file=sys.stderr)
-        return 2
+        error(f"{src}: no such sweep directory or file")
+        return EXIT_USAGE
     try:
         rows = _read_rows(src)
     except Exception as exc:  # noqa: BLE001 - SweepError, a bad CSV
-        print(f"fpd_fv: error: {exc}", file=sys.stderr)
-        return 2
+        error(str(exc))
+        return EXIT_USAGE
     res = fit_rows(rows, args.by, where, pm or 0.0, args.mode, phi_max=px or math.inf)
     base = src if src.is_dir() else src.parent
     out = args.out or base / "fit.json"
@@ -348,4 +347,4 @@ def fit_main(argv: list[str]) -> int:
     (out.with_suffix(".md")).write_text(text, encoding="utf-8")
     print(text, end="")
     print(f"fit -> {out}")
-    return 0 if res["free"] or res.get("shared") else 1
+    return EXIT_OK if res["free"] or res.get("shared") else EXIT_FAILED

@@ -34,7 +34,8 @@ Kernels (:func:`build_cells`, :func:`pair_kernel`, :func:`pair_kernel_sorted`) a
 ``@njit`` functions writing into arrays they are given; :class:`CellList` owns the work
 arrays (the cell-sorted copy included) and is meant to be built once and reused every
 step.  :func:`pair_forces_bruteforce` is the obvious O(N²) NumPy twin
-the tests compare with.
+the tests compare with; it takes the law and the minimum image from
+:mod:`fpd_fv.particles`, the one NumPy spelling of both.
 """
 
 from __future__ import annotations
@@ -43,6 +44,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+
+from .particles import minimum_image, soft36
 
 SOFT36 = 0
 HARMONIC = 1
@@ -472,16 +475,16 @@ def pair_forces_bruteforce(pos, radius, L, epsilon=1.0, cutoff=1.5,
     pos = np.asarray(pos, dtype=np.float64)
     radius = np.asarray(radius, dtype=np.float64)
     n = pos.shape[0]
-    d = pos[:, None, :] - pos[None, :, :]                      # R^ij [N, N, 2]
-    d -= L * np.floor(d / L + 0.5)
+    d = minimum_image(pos[:, None, :] - pos[None, :, :], L)   # R^ij [N, N, 2]
     r2 = np.einsum("ija,ija->ij", d, d)
     sig = radius[:, None] + radius[None, :]
     off_diag = ~np.eye(n, dtype=bool)
     mask = off_diag & (r2 < (cutoff * sig) ** 2)
     r2_safe = np.where(off_diag, r2, 1.0)
     if kind == SOFT36:
-        u = np.where(mask, epsilon * (sig / np.sqrt(r2_safe)) ** 36, 0.0)
-        fr = 36.0 * u / r2_safe                                # −(dU/dR)/R
+        u, fr = soft36(r2_safe, sig, epsilon)                  # fr = −(dU/dR)/R
+        u = np.where(mask, u, 0.0)
+        fr = np.where(mask, fr, 0.0)
     else:
         mask &= r2 > 0
         r = np.sqrt(np.where(mask, r2, 1.0))

@@ -6,8 +6,13 @@ species B (radius a_B = 6.4), radius ratio 1.4, with N_A ≈ N_B.  The area frac
     Φ = π (N_A a_A² + N_B a_B²) / L²                                  [SPEC §2]
 
 The probe is one particle of its species (A by default) and has index 0 in every array.
-Lengths are in lattice units (spacing Δ = 1).  The pair potential and its per-particle
-stress live in :mod:`fpd_fv.neighbors`; the dense start in :mod:`fpd_fv.packing`.
+Lengths are in lattice units (spacing Δ = 1).
+
+The periodic minimum image and the soft-core pair law (SPEC §2) are here once, in
+NumPy (:func:`minimum_image`, :func:`soft36`): the twin that the analysis, the output
+and the tests use.  The solver's Numba kernels of the same law (the cell-list pass,
+the per-particle stress) live in :mod:`fpd_fv.neighbors`; the dense start in
+:mod:`fpd_fv.packing`.
 """
 
 from __future__ import annotations
@@ -23,6 +28,23 @@ B_RADIUS = 6.4
 SPECIES_A = 0
 SPECIES_B = 1
 SPECIES_NAMES = ("A", "B")
+
+
+def minimum_image(d, L):
+    """``d`` folded into [-L/2, L/2) (periodic minimum image), elementwise: separations
+    [lattice units] in a periodic box of side ``L``."""
+    d = np.asarray(d, dtype=np.float64)
+    return d - L * np.floor(d / L + 0.5)
+
+
+def soft36(r2, sigma, epsilon=1.0):
+    """The soft-core pair law U(R) = epsilon (sigma/R)^36 (SPEC §2) at squared distances
+    ``r2`` [lattice units²] for contact distances ``sigma = a_i + a_j`` (arrays that
+    broadcast): returns ``(U, f)`` with the force on i from j F^ij = f R^ij,
+    f = -(dU/dR)/R = 36 U / R².  No cutoff: the caller keeps the pairs with
+    R < cutoff sigma."""
+    u = epsilon * (sigma * sigma / r2) ** 18
+    return u, 36.0 * u / r2
 
 
 def _species_index(probe) -> int:

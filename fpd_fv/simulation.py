@@ -1,17 +1,13 @@
-"""Run loop: start or resume, adaptive time step, output, checkpoints, summary.
+"""Run loop: start or resume, the time step, output, checkpoints, summary.
 
-The loop (:class:`Runner`) drives any registered method (:mod:`fpd_fv.methods`) the
-same way; it writes the CF files of :mod:`fpd_fv.output` on schedules in simulated
-time, checkpoints (:mod:`fpd_fv.checkpoint`) every ``checkpoint_every`` wall seconds
-and on SIGINT/SIGTERM, stops on non-finite or runaway values (:class:`BlowUp`), and
-computes the summary from ``probe.nc``.  Time
-step policy (logged): a fixed ``[run] dt`` if given (the explicit scheme defaults to
-the published 0.004); otherwise adaptive,
-
-    dt_{n+1} = min(dt_max, dt_growth * dt_n, cfl / max|v|, max_disp / max|V_i|),
-
-starting from ``dt_init`` when the drag is switched on.  The last step is shortened
-to land on ``t_end``.
+The loop (:class:`Runner`) drives any registered method (:mod:`fpd_fv.methods`)
+through the :class:`~fpd_fv.methods.base.Method` interface alone; it writes the CF
+files of :mod:`fpd_fv.output` on schedules in simulated time, checkpoints
+(:mod:`fpd_fv.checkpoint`) every ``checkpoint_every`` wall seconds and on
+SIGINT/SIGTERM, stops on non-finite or runaway values (:class:`~fpd_fv.errors.BlowUp`),
+and computes the summary from ``probe.nc`` and the method's own entries.  The time
+step policy (logged) is :class:`fpd_fv.timestep.TimeStep`; a :class:`fpd_fv.timing.Timers`
+given to the Runner times the loop's sections.
 """
 from __future__ import annotations
 
@@ -26,17 +22,19 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, checkpoint
-from .threads import info as threads_info
 from .analysis.drag import drag_coefficient
-from .methods import get_method
+from .errors import BlowUp, CaseError, CheckpointError, Interrupted, OutputFailure, RunBusy
+from .files import RunLock
+from .friction import DragTable
+from .methods import METHODS, get_method
+from .threads import info as threads_info
+from .timestep import TimeStep
+
+__all__ = ["run_case", "Runner", "StopFlag", "check_supported", "initial_state",
+           "interactions_for", "single_threaded_blas", "BlowUp", "Interrupted",
+           "OutputFailure"]
 
 log = logging.getLogger("fpd_fv")
-
-EXPLICIT_DT = 0.004  # published explicit time step (SPEC section 3)
-
-
-class BlowUp(RuntimeError):
-    """Non-finite or runaway state; the message names the step, time and quantity."""
 
 
 def initial_state(case):
@@ -75,14 +73,6 @@ def interactions_for(case, radius):
     return PairForces(case.system.L, radius, case.potential.epsilon, case.potential.cutoff)
 
 
-def fixed_dt(case):
-    if case.run.dt is not None:
-        return case.run.dt
-    if case.scheme == "explicit":
-        return EXPLICIT_DT
-    return None
-
-
 def single_threaded_blas():
     """Context manager limiting BLAS to one thread (threadpoolctl).
 
@@ -93,20 +83,6 @@ def single_threaded_blas():
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(limits=1, user_api="blas")
-
-
-class Interrupted(RuntimeError):
-    """SIGINT or SIGTERM: a checkpoint was written; running the case again resumes it."""
-
-    def __init__(self, signum, step, t):
-        self.signum = signum
-        name = signal.Signals(signum).name
-        super().__init__(f"{name}: checkpoint written at step {step}, t = {t:.6g}; run the "
-                         f"case again to resume")
-
-
-class OutputFailure(RuntimeError):
-    """Output or checkpoint could not be written (disk full, permissions)."""
 
 
 def _is_output_error(exc) -> bool:
@@ -127,7 +103,7 @@ def _disk_note(outdir) -> str:
     return f"; the disk is full ({free} bytes free)" if free < 1 << 20 else ""
 
 
-class _StopFlag:
+class StopFlag:
     """SIGINT/SIGTERM handlers that only raise a flag the run loop polls each step."""
 
     def __init__(self):
@@ -150,32 +126,28 @@ class _StopFlag:
             signal.signal(sig, old)
 
 
-def check_supported(case, outdir=None):
-    """Raise CaseError for a valid case this version cannot run, a case directory that
-    is being run, or a checkpoint in ``outdir`` that cannot be resumed."""
-    from .config import CaseError
-    from .methods import METHODS, get_method
-
+def check_supported(case, outdir=None, table=None):
+    """Raise CaseError for a valid case this version cannot run (the method's own
+    checks, :meth:`~fpd_fv.methods.base.Method.check_case`, included), RunBusy for a
+    case directory that is being run, CaseError for a checkpoint in ``outdir`` that
+    cannot be resumed.  ``table``: the drag table (None: the packaged one)."""
     try:
-        get_method(case.method)
+        method = get_method(case.method)
     except KeyError:
         raise CaseError(f'case.toml: method = "{case.method}": not available in fpd_fv '
                         f'{__version__} yet (allowed now: {", ".join(sorted(METHODS))})') from None
-    if case.method == "rd":
-        from .calibration import case_friction
-
-        try:
-            case_friction(case)
-        except LookupError as exc:
-            raise CaseError(f"case.toml: RD needs the friction zeta_A, zeta_B: {exc}") from None
+    method.check_case(case, DragTable() if table is None else table)
     _check_start(case)
     if outdir is not None and Path(outdir).is_dir():
+        where = f"{Path(outdir).parent.name}/output"
         try:
-            checkpoint.RunLock(outdir).check()
+            RunLock(outdir).check()
             if checkpoint.exists(outdir):
                 checkpoint.load(outdir, case)
-        except checkpoint.CheckpointError as exc:
-            raise CaseError(f"{Path(outdir).parent.name}/output: {exc}") from None
+        except RunBusy as exc:
+            raise RunBusy(f"{where}: {exc}") from None
+        except CheckpointError as exc:
+            raise CaseError(f"{where}: {exc}") from None
 
 
 def _check_start(case):
@@ -186,7 +158,6 @@ def _check_start(case):
     they are checked here rather than in the schema; the packing is cheap (ms) and
     cached, so the run builds it only once.
     """
-    from .config import CaseError
     from .particles import choose_counts
 
     s = case.system
@@ -227,48 +198,54 @@ def _packing(L, phi, a_A, a_B, probe, seed):
 def run_case(case, outdir, progress=None):
     """Run ``case`` to ``t_end`` in ``outdir`` (resuming its checkpoint if there is one).
 
-    Writes probe.nc, particles.nc, fields.nc (FPD), means.nc and checkpoints; returns
-    the summary dict.  Raises Interrupted (SIGINT/SIGTERM, after a checkpoint), BlowUp
-    (non-finite or runaway state; the last good checkpoint is kept), OutputFailure.
+    Writes probe.nc, particles.nc, fields.nc (a method with fields), means.nc and
+    checkpoints; returns the summary dict.  Raises Interrupted (SIGINT/SIGTERM, after a
+    checkpoint), BlowUp (non-finite or runaway state; the last good checkpoint is
+    kept), OutputFailure, RunBusy (another process runs ``outdir``).
     """
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    try:
-        lock = checkpoint.RunLock(outdir).acquire()
-    except checkpoint.CheckpointError as exc:
-        from .config import CaseError
-
-        raise CaseError(str(exc)) from None
+    lock = RunLock(outdir).acquire()
     if lock.stale:
         log.warning("took over output/run.lock from pid %s on %s, which is no longer "
                     "running", lock.stale.get("pid"), lock.stale.get("host"))
     try:
-        with single_threaded_blas(), _StopFlag() as stop:
+        with single_threaded_blas(), StopFlag() as stop:
             return Runner(case, outdir, progress, stop).run()
     finally:
         lock.release()
 
 
 class Runner:
-    """One run of a case: start or resume, the step loop, output, checkpoints, summary."""
+    """One run of a case: start or resume, the step loop, output, checkpoints, summary.
 
-    def __init__(self, case, outdir, progress, stop):
+    ``progress``: a :class:`fpd_fv.progress.Progress` or None; ``stop``: a
+    :class:`StopFlag` polled every step.  For benchmarks and profiling: ``timers``, a
+    :class:`fpd_fv.timing.Timers` that gets the sections "loop", "step" and "output"
+    (records and the checkpoints inside the loop); ``on_loop_start(runner)``, called
+    when the step loop starts (after a resume), e.g. to read counters.
+    """
+
+    def __init__(self, case, outdir, progress, stop, *, timers=None, on_loop_start=None):
         self.case, self.outdir, self.progress, self.stop = case, Path(outdir), progress, stop
-        check_supported(case)
+        self.timers, self.on_loop_start = timers, on_loop_start
+        table = DragTable()
+        check_supported(case, table=table)
         pos, radius, self.counts = initial_state(case)
         self.radius = radius
-        self.m = get_method(case.method)(case, pos, radius, interactions_for(case, radius))
+        self.m = get_method(case.method)(case, pos, radius, interactions_for(case, radius),
+                                         table)
         self.species = np.where(radius == case.system.a_A, 0, 1).astype(np.int8)
         r = case.run
-        self.dt_fixed = fixed_dt(case)
-        self.loop = {"dt": self.dt_fixed if self.dt_fixed is not None else r.dt_init,
+        self.dt = TimeStep.of(case)
+        self.loop = {"dt": self.dt.initial(),
                      "dt_min": math.inf, "dt_max": 0.0, "next_particles": 0.0,
                      "next_fields": 0.0,
                      # probe-frame maps start after the start transient of this run
                      "next_means": r.transient * r.t_end, "wall": 0.0}
         self.kinds = {}
-        self.fields = hasattr(self.m, "fluid")
         self.last_good = None  # (step, t) of the newest checkpoint on disk
+        self._in_loop = False
 
     # -- state -----------------------------------------------------------------
     def _state(self):
@@ -279,6 +256,12 @@ class Runner:
         return d
 
     def checkpoint(self):
+        if self.timers is not None and self._in_loop:
+            with self.timers.section("output"):
+                return self._checkpoint()
+        return self._checkpoint()
+
+    def _checkpoint(self):
         self.loop["wall"] = self.wall_before + (time.perf_counter() - self.wall0)
         try:
             self.out.flush()
@@ -332,16 +315,12 @@ class Runner:
         if o.particles_every > 0 and t >= loop["next_particles"]:
             out.particles(t, m.pos, m.vel, self._trace())
             loop["next_particles"] = _next(loop["next_particles"], o.particles_every, t)
-        if self.fields and o.fields_every > 0 and t >= loop["next_fields"]:
-            fl, pr = m.fluid, m.prof
-            out.fields(t, fl.u, fl.v, fl.p, pr.sumphi_c, pr.eta_c, pr.eta_n)
+        if m.has_fields and o.fields_every > 0 and t >= loop["next_fields"]:
+            out.fields(t, **m.fields())
             loop["next_fields"] = _next(loop["next_fields"], o.fields_every, t)
         if info is not None and t >= loop["next_means"]:
-            kw = {}
-            if self.fields:
-                kw = dict(u=m.fluid.u, v=m.fluid.v, eta_c=m.prof.eta_c, eta_n=m.prof.eta_n,
-                          sumphi_c=m.prof.sumphi_c)
-            out.means.add(t, np.mod(m.pos, self.case.system.L), self._trace(), **kw)
+            out.means.add(t, np.mod(m.pos, self.case.system.L), self._trace(),
+                          **m.mean_fields())
             loop["next_means"] = _next(loop["next_means"], o.means_every, t)
 
     def _guard(self, info, h):
@@ -360,7 +339,7 @@ class Runner:
             elif vmax * h > 1.0:
                 bad = (f"runaway velocity: {who} moved {vmax * h:.3g} lattice units in one "
                        f"step of dt = {h:.4g} (|V| = {vmax:.4g}; at most 1 is allowed)")
-            elif self.fields and m.nstep % 10 == 0 and not math.isfinite(m.fluid.max_speed()):
+            elif m.nstep % 10 == 0 and not m.fields_finite():
                 bad = "the fluid velocity is not finite"
         if bad:
             kept = ("the last good checkpoint" if self.last_good is None else
@@ -370,7 +349,7 @@ class Runner:
 
     # -- main loop ---------------------------------------------------------------
     def run(self):
-        case, m, r, loop = self.case, self.m, self.case.run, self.loop
+        case, m, loop = self.case, self.m, self.loop
         self.wall0 = time.perf_counter()
         start = self._resume() if checkpoint.exists(self.outdir) else None
         if start is not None:
@@ -382,7 +361,7 @@ class Runner:
         try:
             self.out = RunOutput(self.outdir, case, case.method, case.system.L, self.radius,
                                  self.species, m.F_eff, extra_attrs={"fpd_fv_version": __version__},
-                                 start=start)
+                                 start=start, fields=m.has_fields)
         except Exception as exc:  # noqa: BLE001
             if not _is_output_error(exc):
                 raise
@@ -393,7 +372,17 @@ class Runner:
                 self._records(None)
                 self.checkpoint()
             self.last_checkpoint = time.perf_counter()
-            self._loop()
+            if self.on_loop_start is not None:
+                self.on_loop_start(self)
+            self._in_loop = True
+            try:
+                if self.timers is not None:
+                    with self.timers.section("loop"):
+                        self._loop()
+                else:
+                    self._loop()
+            finally:
+                self._in_loop = False
             self.checkpoint()
         except BaseException:
             # the run already failed: a close that fails too (full disk) must not hide why
@@ -414,23 +403,29 @@ class Runner:
     def _loop(self):
         case, m, r, loop = self.case, self.m, self.case.run, self.loop
         every = case.output.checkpoint_every
+        timers = self.timers
         while m.t < r.t_end * (1 - 1e-12):
             if self.stop.signum is not None:
                 self.checkpoint()
                 raise Interrupted(self.stop.signum, m.nstep, m.t)
-            dt = loop["dt"]
-            if self.dt_fixed is None:
-                dt = min(r.dt_max, dt, m.max_dt(r.cfl, r.max_disp))
-            h = min(dt, r.t_end - m.t)
+            h, dt_next = self.dt.choose(loop["dt"], m, m.t, r.t_end)
             if m.interactions is not None:  # the pair stress only where a record reads it
                 m.interactions.want_stress = self._trace_due(m.t + h)
-            info = m.step(h)
+            if timers is None:
+                info = m.step(h)
+            else:
+                with timers.section("step"):
+                    info = m.step(h)
             self._guard(info, h)
             loop["dt_min"] = min(loop["dt_min"], h)
             loop["dt_max"] = max(loop["dt_max"], h)
             self.kinds[info.solver_kind] = self.kinds.get(info.solver_kind, 0) + 1
             try:
-                self._records(info)
+                if timers is None:
+                    self._records(info)
+                else:
+                    with timers.section("output"):
+                        self._records(info)
             except Exception as exc:  # noqa: BLE001
                 if not _is_output_error(exc):
                     raise
@@ -442,8 +437,7 @@ class Runner:
                          info.solver_iters)
             if self.progress is not None:
                 self.progress.update(m.nstep, m.t, h, info.probe_vx, C_run)
-            if self.dt_fixed is None:
-                loop["dt"] = h * r.dt_growth if h == dt else dt
+            loop["dt"] = dt_next
             if time.perf_counter() - self.last_checkpoint > every:
                 self.checkpoint()
 
@@ -454,11 +448,7 @@ class Runner:
                  self.counts["phi"], case.drive.F, r.t_end, " (resumed)" if resumed else "")
         log.info("shape factors of the probe: Omega=%.6f Omega'=%.6f  F_eff=%.6f",
                  m.Omega0, m.Omega0p, m.F_eff)
-        if self.dt_fixed is not None:
-            log.info("time step: fixed dt=%g", self.dt_fixed)
-        else:
-            log.info("time step: adaptive, dt_init=%g dt_max=%g cfl=%g max_disp=%g growth=%g",
-                     r.dt_init, r.dt_max, r.cfl, r.max_disp, r.dt_growth)
+        log.info("%s", self.dt.describe())
 
     # -- summary -----------------------------------------------------------------
     def summary(self):
@@ -489,15 +479,7 @@ class Runner:
             "solver_steps": self.kinds, "wall_seconds": loop["wall"],
             "threads": threads_info()["threads"],
         }
-        solver = getattr(m, "solver", None)
-        if solver is not None:
-            summary.update(amg_builds=solver.n_builds,
-                           solver_mean_iters=solver.total_iters / max(solver.n_solves, 1))
-            log.info("viscous solves: %d (%s), AMG builds: %d, mean CG iterations %.2f",
-                     solver.n_solves, self.kinds, solver.n_builds, summary["solver_mean_iters"])
-        from .calibration import reference_fields  # C_D1, C_D_ratio (and RD's zeta)
-
-        summary.update(reference_fields(case, m, drag.C_D))
+        summary.update(m.summary_entries(drag.C_D, self.kinds))
         log.info("C_D = %s +- %s over t in [%.1f, %.1f], drift %.2e, wall %.1f s",
                  drag.C_D, drag.C_D_err, drag.t_start, drag.t_end, drag.drift, loop["wall"])
         return summary

@@ -24,7 +24,7 @@ import sys
 
 import numpy as np
 
-from fpd_fv.calibration import fit_hydrodynamic_radius, hasimoto_drag
+from fpd_fv.friction import fit_hydrodynamic_radius, hasimoto_drag
 from fpd_fv.sweep import only_sizes, run_study_sweep, study_arguments, study_out, write_sweep
 
 NAME = "fig1_single_particle"

@@ -26,7 +26,7 @@ import sys
 
 import numpy as np
 
-from fpd_fv.cli import write_json_atomic
+from fpd_fv.files import write_json_atomic
 from fpd_fv.fit import divergence_law, fit_rows, format_fit
 from fpd_fv.sweep import (only_sizes, run_study_sweep, study_arguments, study_out,
                           travel_t_end, write_sweep)

@@ -197,7 +197,8 @@ def _write_run(outdir, L=32, N=6, steps=3000, seed=0, method="fpd"):
     species = np.array([0, 1, 1, 0, 1, 1][:N], dtype=np.int8)
     case = {"fluid": {"eta_s": 1.0, "eta_p": 50.0}, "drive": {"F": 0.5},
             "potential": {"epsilon": 1.0, "cutoff": 1.5}, "system": {"L": L}}
-    out = RunOutput(outdir, case, method, L, radius, species, 0.44, n_bins=16)
+    out = RunOutput(outdir, case, method, L, radius, species, 0.44, n_bins=16,
+                    fields=(method == "fpd"))
     pos = np.array([[i * L / N + 1.0, (i * 7 % N) * L / N + 1.0] for i in range(N)])
     t, V = 0.0, 0.05
     out.probe(0.0, 0.0, pos[0, 0], pos[0, 1], 0, 0, 0, 0, 0, 0)

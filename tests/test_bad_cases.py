@@ -15,7 +15,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 CORPUS = Path(__file__).resolve().parent / "bad_cases"
-META = ("expect.txt", "args.txt", "requires.txt", "setup.py", "README.md")
+META = ("expect.txt", "args.txt", "setup.py", "README.md")
 ENTRIES = sorted(p.name for p in CORPUS.iterdir() if (p / "expect.txt").is_file())
 
 #: the case of ctx.tiny_output (the checkpoint entries carry the same case.toml)
@@ -90,21 +90,6 @@ def test_corpus_is_complete():
 @pytest.mark.parametrize("name", ENTRIES)
 def test_bad_input_is_refused_cleanly(name, tmp_path, ctx):
     entry = CORPUS / name
-    requires = entry / "requires.txt"
-    if requires.exists():
-        for need in requires.read_text().split():
-            if need.startswith("subcommand:"):
-                from fpd_fv import cli
-
-                found = need.split(":", 1)[1] in cli.SUBCOMMANDS
-            else:
-                try:
-                    found = importlib.util.find_spec(need) is not None
-                except ModuleNotFoundError:
-                    found = False
-            if not found:
-                pytest.skip(f"{name} needs {need}, which is not available yet (sweep files "
-                            f"are another engineer's work in progress)")
     case = tmp_path / name
     shutil.copytree(entry, case, ignore=lambda d, names: [n for n in names if
                                                            Path(d) == entry and n in META])

@@ -1,12 +1,12 @@
-"""Single-particle drag table (SPEC section 4): lookup, extrapolation with the
-Hasimoto-Sangani-Acrivos law, provenance, and the ``calibrate`` subcommand."""
-import copy
+"""``fpd_fv calibrate`` (fpd_fv.calibration): the lone-particle cases, the table entries
+with their provenance, and the subcommand merging runs into a table."""
 import json
 
 import pytest
 
 from fpd_fv import calibration as cal
 from fpd_fv import cli
+from fpd_fv import friction as fr
 from fpd_fv.profile import shape_factors
 
 PROVENANCE_KEYS = {"fpd_fv", "commit", "scheme", "dt_policy", "t_end", "transient",
@@ -31,50 +31,9 @@ def synthetic_table(a_h, Ls, radius=8.96, species="A"):
     entries = []
     for L in Ls:
         e = cal.entry_from_summary(fake_summary(L, species))
-        e["C_D1"] = cal.hasimoto_drag(L, a_h) * om2 / om
+        e["C_D1"] = fr.hasimoto_drag(L, a_h) * om2 / om
         entries.append(e)
-    return cal.merge({"entries": []}, entries)
-
-
-def test_shipped_table_is_valid():
-    table = cal.load_table()
-    assert {(e["L"], e["species"]) for e in table["entries"]} >= {(64, "A"), (64, "B")}
-    for e in table["entries"]:
-        assert set(e["provenance"]) >= PROVENANCE_KEYS
-        assert e["F"] == 0.5 and e["C_D1"] > 0 and 0 < e["C_D1_err"] < 0.01 * e["C_D1"]
-        assert abs(e["provenance"]["steady_drift"]) < 0.01
-        assert e["radius"] == (8.96 if e["species"] == "A" else 6.4)
-
-
-def test_exact_lookup():
-    table = synthetic_table(10.0, [64, 128])
-    table["entries"][0]["C_D1"] = 17.25  # L = 64 (sorted by L within a radius)
-    assert cal.friction(64, 8.96, table=table) == (17.25, "computed")
-    shipped = cal.load_table()
-    e = next(e for e in shipped["entries"] if e["L"] == 64 and e["species"] == "B")
-    assert cal.friction(64, 6.4) == (e["C_D1"], "computed")
-
-
-def test_extrapolation_reproduces_the_law():
-    a_h = 10.3
-    table = synthetic_table(a_h, [64, 128, 256])
-    om, om2 = shape_factors(8.96, 1.0)
-    for L in (96, 512, 1024):
-        zeta, info = cal.friction(L, 8.96, table=table)
-        assert zeta == pytest.approx(cal.hasimoto_drag(L, a_h) * om2 / om, rel=1e-6)
-        assert info.startswith("extrapolated (fit to L = 64, 128, 256; a_h = 10.3000")
-    # a single size fixes a_h exactly
-    zeta, info = cal.friction(512, 8.96, table=synthetic_table(a_h, [128]))
-    assert zeta == pytest.approx(cal.hasimoto_drag(512, a_h) * om2 / om, rel=1e-6)
-    assert "fit to L = 128;" in info
-
-
-def test_lookup_refuses_other_radius_or_fluid():
-    table = synthetic_table(10.0, [64])
-    with pytest.raises(LookupError, match="radius 7"):
-        cal.friction(64, 7.0, table=table)
-    with pytest.raises(LookupError, match="eta_p=20"):
-        cal.friction(64, 8.96, table=table, eta_p=20.0)
+    return fr.merge({"entries": []}, entries)
 
 
 def test_entry_from_summary_carries_provenance():
@@ -107,7 +66,7 @@ def test_calibration_case():
 def test_calibrate_subcommand_merges_into_a_temp_table(tmp_path, monkeypatch, capsys):
     from fpd_fv import simulation
 
-    shipped = cal.TABLE_PATH.read_bytes()
+    shipped = fr.TABLE_PATH.read_bytes()
     calls = []
 
     def fake_run_case(case, outdir, progress=None):
@@ -117,7 +76,7 @@ def test_calibrate_subcommand_merges_into_a_temp_table(tmp_path, monkeypatch, ca
 
     monkeypatch.setattr(simulation, "run_case", fake_run_case)
     table = tmp_path / "table.json"
-    cal.save_table(synthetic_table(10.0, [64]), table)  # an existing entry to replace
+    fr.save_table(synthetic_table(10.0, [64]), table)  # an existing entry to replace
     work = tmp_path / "runs"
     rc = cli.main(["calibrate", "--L", "64", "96", "--species", "A", "--t-factor", "100",
                    "--table", str(table), "--workdir", str(work)])
@@ -129,27 +88,11 @@ def test_calibrate_subcommand_merges_into_a_temp_table(tmp_path, monkeypatch, ca
     assert [(e["L"], e["C_D1"]) for e in got["entries"]] == [(64, 100 / 64), (96, 100 / 96)]
     assert got["entries"][0]["provenance"]["date"] != "2026-01-01T00:00:00+00:00"
     assert json.loads((work / "L96A" / "summary.json").read_text())["case"]["system"]["L"] == 96
-    assert cal.TABLE_PATH.read_bytes() == shipped  # the packaged table is untouched
+    assert fr.TABLE_PATH.read_bytes() == shipped  # the packaged table is untouched
     # merging finished runs
     f = tmp_path / "s.json"
     f.write_text(json.dumps(fake_summary(128, "B", C_D=5.0)))
     assert cli.main(["calibrate", "--from-summary", str(f), "--table", str(table)]) == 0
     got = json.loads(table.read_text())
     assert (128, "B", 5.0) in {(e["L"], e["species"], e["C_D1"]) for e in got["entries"]}
-    assert cal.TABLE_PATH.read_bytes() == shipped
-
-
-def test_fpd_summary_reference_for_unknown_radius():
-    class M:  # an FPD-like method object (no zeta_A)
-        pass
-
-    case = cal.calibration_case(64, "A")
-    f = cal.reference_fields(case, M(), 40.0)
-    C1 = cal.friction(64, 8.96)[0]
-    assert f == {"C_D1": C1, "C_D1_source": "computed", "C_D_ratio": 40.0 / C1}
-    d = copy.deepcopy(case.to_dict())
-    d["system"]["a_A"] = 7.5
-    other = type(case).from_dict(d)
-    f = cal.reference_fields(other, M(), 40.0)
-    assert f["C_D1"] is None and f["C_D_ratio"] is None
-    assert f["C_D1_source"].startswith("unavailable: no single-particle calibration")
+    assert fr.TABLE_PATH.read_bytes() == shipped

@@ -51,6 +51,7 @@ def fake_sim(monkeypatch):
         return mod.behaviour(case, outdir, progress)
 
     mod.run_case = run_case
+    mod.check_supported = lambda case, outdir=None: None  # every case is supported
     monkeypatch.setitem(sys.modules, "fpd_fv.simulation", mod)
     return mod
 

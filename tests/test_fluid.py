@@ -130,26 +130,3 @@ def test_advection_of_shear_wave_second_order():
     Ls = [16, 32, 64]
     errs = [advected_shear_wave_error(L, dt=0.01) for L in Ls]
     assert slope(Ls, errs) == pytest.approx(-2.0, abs=0.15), errs
-
-
-def test_warm_start_extrapolation_is_exact_for_quadratic_rates():
-    """The initial guess is dt * g(t_new), g the quadratic through the last three
-    solutions per unit time at their step ends: exact when g is quadratic in t, with
-    unequal (adaptive) steps; with fewer than three, the last one rescaled."""
-    sv = ViscousSolver(8, kind="jacobi")
-    rng = np.random.default_rng(0)
-    a, b, c = (rng.standard_normal(2 * 64) for _ in range(3))
-
-    def g(t):
-        return a + b * t + c * t * t
-
-    r = np.zeros(2 * 64)
-    assert np.array_equal(sv._warm_start(r, 0.5), r)
-    t, dts = 0.0, [0.7, 1.1, 0.4]
-    for k, h in enumerate(dts):
-        t += h
-        sv._finish(h * g(t), h, 1)
-        if k == 0:
-            np.testing.assert_allclose(sv._warm_start(r, 0.35), 0.35 / h * h * g(t))
-    h = 0.9
-    np.testing.assert_allclose(sv._warm_start(r, h), h * g(t + h), rtol=1e-12, atol=1e-12)

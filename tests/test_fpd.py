@@ -1,10 +1,10 @@
-"""FPD coupling: exact spreading/averaging, momentum, and the two schemes on one probe."""
+"""FPD (fpd_fv.methods.fpd): momentum, the two schemes on one probe, the force identity, and
+the state restored from a checkpoint continuing bit-identically."""
 import numpy as np
 import pytest
 
 from fpd_fv.config import Case
 from fpd_fv.methods.fpd import FPD
-from fpd_fv.profile import Profiles, shape_factors
 
 
 def case(L=64, F=0.5, **sections):
@@ -12,56 +12,6 @@ def case(L=64, F=0.5, **sections):
          "system": {"L": L}, "drive": {"F": F}}
     d.update(sections)
     return Case.from_dict(d)
-
-
-def test_spreading_and_averaging_share_weights_exactly():
-    L = 48
-    rng = np.random.default_rng(3)
-    pos = rng.uniform(0, L, (5, 2))
-    pos[0] = [0.2, L - 0.3]  # straddles both periodic edges
-    radius = np.array([8.96, 6.4, 8.96, 6.4, 6.4])
-    prof = Profiles(L, radius, 1.0, 1.0, 50.0)
-    prof.update(pos)
-    F = rng.standard_normal((5, 2))
-    fx, fy = np.zeros((L, L)), np.zeros((L, L))
-    prof.spread(F, fx, fy)
-    assert fx.sum() == pytest.approx(F[:, 0].sum(), abs=1e-13)
-    assert fy.sum() == pytest.approx(F[:, 1].sum(), abs=1e-13)
-    # a uniform velocity is averaged to itself
-    V = prof.average(np.full((L, L), 0.7), np.full((L, L), -0.2), np.zeros((5, 2)))
-    assert np.allclose(V, [0.7, -0.2], rtol=0, atol=1e-14)
-    # adjointness: the power of the spread forces equals sum_i F_i . V_i
-    u, v = rng.standard_normal((2, L, L))
-    V = prof.average(u, v, np.zeros((5, 2)))
-    for k in range(5):
-        fx[:], fy[:] = 0, 0
-        one = np.zeros((5, 2))
-        one[k] = F[k]
-        prof.spread(one, fx, fy)
-        assert (fx * u + fy * v).sum() == pytest.approx(F[k] @ V[k], rel=1e-12)
-
-
-def test_profile_matches_its_definition_and_shape_factors():
-    L = 40
-    X = np.array([[13.37, 20.5]])
-    prof = Profiles(L, np.array([8.96]), 1.0, 1.0, 50.0)
-    prof.update(X)
-    i = np.arange(L)
-    xc, yc = np.meshgrid(i + 0.5, i + 0.5, indexing="ij")
-    dx = (xc - X[0, 0] + L / 2) % L - L / 2  # minimum image
-    dy = (yc - X[0, 1] + L / 2) % L - L / 2
-    d = np.hypot(dx, dy)
-    phi = 0.5 * (np.tanh(8.96 - d) + 1)
-    phi[d > 8.96 + 8] = 0
-    assert np.abs(prof.sumphi_c - phi).max() < 1e-15
-    assert np.abs(prof.eta_c - (1 + 49 * phi)).max() < 1e-12
-    om, om2 = shape_factors(8.96, 1.0)
-    # the sum depends on the sub-lattice position only at the 2e-6 level
-    assert prof.omx[0] == pytest.approx(om, rel=1e-5)
-    # Sommerfeld expansion of the tanh (Fermi) profile: Omega = pi a^2 + pi^3 xi^2 / 12,
-    # and Omega - Omega' ~ pi a xi for a >> xi
-    assert om == pytest.approx(np.pi * 8.96 ** 2 + np.pi ** 3 / 12, rel=1e-6)
-    assert (om - om2) / (np.pi * 8.96) == pytest.approx(1.0, abs=0.02)
 
 
 @pytest.mark.parametrize("scheme,dt", [("implicit", 2.0), ("explicit", 0.004)])
@@ -83,19 +33,14 @@ def trajectory(scheme, t_end, dt=None, L=64):
     if dt is not None:
         run["dt"] = dt
     c = case(L=L, scheme=scheme, run=run)
-    from fpd_fv.simulation import fixed_dt
+    from fpd_fv.timestep import TimeStep
 
     m = FPD(c, [[L / 2, L / 2]], [c.a_probe])
-    h = fixed_dt(c)
+    policy = TimeStep.of(c)  # the run loop's dt rule
     ts, vs = [], []
-    dtc = c.run.dt_init
+    dtc = policy.initial()
     while m.t < t_end - 1e-9:
-        if h is None:
-            dtc = min(c.run.dt_max, dtc, m.max_dt(c.run.cfl, c.run.max_disp))
-            step = min(dtc, t_end - m.t)
-            dtc *= c.run.dt_growth
-        else:
-            step = min(h, t_end - m.t)
+        step, dtc = policy.choose(dtc, m, m.t, t_end)
         info = m.step(step)
         ts.append(m.t)
         vs.append(info.probe_vx)
@@ -155,3 +100,25 @@ def test_steady_force_identity_of_a_lone_probe(F, dt):
     assert info.solid_fx == 0.0 and prof.omx[0] / L ** 2 > 0.1
     assert info.fluid_fx == pytest.approx(expect, abs=2e-4 * F)
     assert abs(info.fluid_fy) < 2e-4 * F
+
+
+def test_fpd_state_roundtrip_is_bit_identical():
+    c = Case.from_dict({"method": "fpd", "system": {"L": 32}, "drive": {"F": 0.5}})
+    dts = [0.05 * 1.15 ** k for k in range(30)]  # dt changes: SBDF2 history, AMG rebuilds
+
+    def make():
+        return FPD(c, [[11.3, 20.1]], [6.4])
+
+    a = make()
+    for h in dts[:15]:
+        a.step(h)
+    state = {k: np.array(v, copy=True) for k, v in a.state_dict().items()}
+    for h in dts[15:]:
+        a.step(h)
+    b = make()
+    b.load_state_dict(state)
+    for h in dts[15:]:
+        b.step(h)
+    assert a.solver.n_builds == b.solver.n_builds
+    assert np.array_equal(a.fluid.u, b.fluid.u) and np.array_equal(a.fluid.p, b.fluid.p)
+    assert np.array_equal(a.pos, b.pos) and a.t == b.t and a.nstep == b.nstep

@@ -54,7 +54,7 @@ def _feed(out, stream):
 
 def _new(tmp, start=None, **kw):
     return RunOutput(tmp, CASE, "fpd", L, RADIUS, SPECIES, 0.44, {"seed": 7}, start=start,
-                     n_bins=8, probe_chunk=16, **kw)
+                     n_bins=8, probe_chunk=16, fields=True, **kw)
 
 
 def test_round_trip(tmp_path):

@@ -9,9 +9,10 @@ import xarray as xr
 from scipy.integrate import quad
 
 from fpd_fv import cli
-from fpd_fv.calibration import friction
+from fpd_fv.friction import friction
 from fpd_fv.config import Case
 from fpd_fv.methods import get_method
+from fpd_fv.timestep import TimeStep
 from fpd_fv.methods.rd import RD, exp_coefficients
 from fpd_fv.neighbors import PairForces
 from fpd_fv.profile import shape_factors
@@ -26,17 +27,16 @@ def rd_case(L=64, phi=0.0, F=0.5, rd=None, **run):
 
 
 def adaptive_run(m, case, t_end):
-    """The run loop's adaptive policy (simulation._run_case), recording (t, V_x)."""
-    r = case.run
-    dt = r.dt_init
+    """The run loop's time step policy (fpd_fv.timestep.TimeStep), recording (t, V_x)."""
+    policy = TimeStep.of(case)
+    assert policy.adaptive
+    dt = policy.initial()
     ts, vs = [0.0], [0.0]
     while m.t < t_end * (1 - 1e-12):
-        dt = min(r.dt_max, dt, m.max_dt(r.cfl, r.max_disp))
-        h = min(dt, t_end - m.t)
+        h, dt = policy.choose(dt, m, m.t, t_end)
         info = m.step(h)
         ts.append(info.t)
         vs.append(info.probe_vx)
-        dt = h * r.dt_growth if h == dt else dt
     return np.array(ts), np.array(vs)
 
 
@@ -198,7 +198,7 @@ def test_pair_stress_only_where_records_read_it_changes_nothing(tmp_path, monkey
         case = Case.from_dict({"method": "rd", "system": {"L": 64, "phi": 0.5, "seed": 3},
                                "run": {"t_end": 6.0, "transient": 0.2},
                                "output": {"particles_every": 0.7, "means_every": 0.3}})
-        with simulation._StopFlag() as stop:
+        with simulation.StopFlag() as stop:
             r = simulation.Runner(case, outdir, None, stop)
             r.run()
         return r
@@ -207,10 +207,12 @@ def test_pair_stress_only_where_records_read_it_changes_nothing(tmp_path, monkey
     it = lean.m.interactions
     assert it.lazy_passes == 0
     monkeypatch.setattr(simulation.Runner, "_trace_due", lambda self, t: True)
-    full = run(tmp_path / "full")
+    run(tmp_path / "full")
     for name in ("particles.nc", "means.nc", "probe.nc"):
         with xr.open_dataset(tmp_path / "lean" / name) as a, \
                 xr.open_dataset(tmp_path / "full" / name) as b:
+            for ds in (a, b):  # the creation time, to the second: not the output
+                del ds.attrs["history"]
             assert a.identical(b), name
     with xr.open_dataset(tmp_path / "lean" / "particles.nc") as p:
         assert p.sizes["t"] >= 8 and float(np.abs(p["stress_trace"]).max()) > 0

@@ -21,6 +21,8 @@ import pytest
 import xarray as xr
 
 from fpd_fv import checkpoint, cli
+from fpd_fv.errors import RunBusy
+from fpd_fv.files import RunLock
 from fpd_fv.config import load_case
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -154,20 +156,20 @@ def test_stale_lock_of_a_dead_process_is_taken_over(tmp_path):
 
 
 def test_unreadable_lock_file_is_stale_only_when_old(tmp_path):
-    lock = checkpoint.RunLock(tmp_path)
+    lock = RunLock(tmp_path)
     lock.path.write_text("")  # a writer killed between creating and filling it
-    with pytest.raises(checkpoint.CheckpointError, match="an unknown process"):
+    with pytest.raises(RunBusy, match="an unknown process"):
         lock.check()
-    with pytest.raises(checkpoint.CheckpointError, match="an unknown process"):
-        checkpoint.RunLock(tmp_path).acquire()
-    old = time.time() - 2 * checkpoint.RunLock.UNREADABLE_STALE_AFTER
+    with pytest.raises(RunBusy, match="an unknown process"):
+        RunLock(tmp_path).acquire()
+    old = time.time() - 2 * RunLock.UNREADABLE_STALE_AFTER
     os.utime(lock.path, (old, old))
     lock.check()
-    with checkpoint.RunLock(tmp_path) as held:
+    with RunLock(tmp_path) as held:
         assert json.loads(held.path.read_text())["pid"] == os.getpid()
         assert held.stale == {"pid": "unknown", "host": "unknown"}
-        with pytest.raises(checkpoint.CheckpointError, match=f"pid {os.getpid()}"):
-            checkpoint.RunLock(tmp_path).check()
+        with pytest.raises(RunBusy, match=f"pid {os.getpid()}"):
+            RunLock(tmp_path).check()
     assert not lock.path.exists()
 
 
@@ -242,7 +244,7 @@ class FullDisk:
             monkeypatch.setattr(obj, name, failing)
 
         wrap(output.RunOutput, "particles", count=True)
-        for obj, name in ((output.RunOutput, "fields"), (output._Records, "sync"),
+        for obj, name in ((output.RunOutput, "fields"), (output.netcdf.Records, "sync"),
                           (output.ProbeFrameMeans, "write"), (checkpoint, "save")):
             wrap(obj, name)
 

@@ -22,7 +22,6 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-pytest.importorskip("distributed")
 
 # four lone-probe FPD points of ~2-5 s each (fixed dt: a known step count), with a
 # checkpoint every 0.3 wall seconds so an interruption always leaves one mid-run
@@ -374,7 +373,7 @@ def test_eta_weights_pending_points_by_cost():
     """With the longest points first, the ETA scales the elapsed time by the cost
     still pending (a running point at half) over the cost finished in this run, not
     by the number of points (which would overestimate it many times here)."""
-    from fpd_fv.sweep import SweepResult, _status_line
+    from fpd_fv.sweep.execute import SweepResult, status_line
 
     class Fut:
         def __init__(self, key):
@@ -392,7 +391,7 @@ def test_eta_weights_pending_points_by_cost():
     res = SweepResult({"A": {"status": "done"}})
     costs = {"A": 100.0, "B": 40.0, "C": 10.0}
     start = time.perf_counter() - 100.0  # 100 s for cost 100 -> 1 s per unit
-    line = _status_line(res, futures, {fb, fc}, Client(), start, 3, costs)
+    line = status_line(res, futures, {fb, fc}, Client(), start, 3, costs)
     assert "1/3 done, 1 running, 0 failed, 2 remaining" in line
     # left = 40 / 2 + 10 = 30 units -> 30 s (a count-based ETA would say 200 s)
     eta = line.rsplit("ETA ", 1)[1]

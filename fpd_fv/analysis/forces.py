@@ -2,13 +2,15 @@
 
 U(R) = epsilon (sigma_ij / R)^36, sigma_ij = a_i + a_j, cut at R = cutoff sigma_ij;
 the force on i from j is F^ij = -dU/dR R^ij/R = 36 U / R^2 R^ij with
-R^ij = R_i - R_j (minimum image).  Pairs come from a periodic k-d tree
+R^ij = R_i - R_j (minimum image): the law and the image of :mod:`fpd_fv.particles`.  Pairs come from a periodic k-d tree
 (scipy.spatial.cKDTree with ``boxsize``), so this scales to large N without the
 solver's cell list.
 """
 from __future__ import annotations
 
 import numpy as np
+
+from ..particles import minimum_image, soft36
 
 __all__ = ["pair_forces", "PairSet"]
 
@@ -38,14 +40,12 @@ def pair_forces(pos, radius, L, epsilon=1.0, cutoff=1.5) -> PairSet:
     tree = cKDTree(pos, boxsize=L)
     pairs = tree.query_pairs(min(rmax, 0.5 * L * (1 - 1e-12)), output_type="ndarray")
     i, j = (pairs[:, 0], pairs[:, 1]) if len(pairs) else (np.zeros(0, int), np.zeros(0, int))
-    d = pos[i] - pos[j]
-    d -= L * np.floor(d / L + 0.5)
+    d = minimum_image(pos[i] - pos[j], L)
     r2 = np.einsum("ka,ka->k", d, d)
     sig = radius[i] + radius[j]
     keep = r2 < (cutoff * sig) ** 2
     i, j, d, r2, sig = i[keep], j[keep], d[keep], r2[keep], sig[keep]
-    u = epsilon * (sig * sig / r2) ** 18
-    fr = 36.0 * u / r2
+    u, fr = soft36(r2, sig, epsilon)
     f = fr[:, None] * d
     force = np.zeros((N, 2))
     np.add.at(force, i, f)

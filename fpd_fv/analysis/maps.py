@@ -22,14 +22,10 @@ import math
 import numpy as np
 import xarray as xr
 
+from ..particles import minimum_image
+
 __all__ = ["minimum_image", "density_maps", "flow_maps", "gp_map", "coarsen",
            "displacement_correlation", "dissipation_summary", "bin_index"]
-
-
-def minimum_image(d, L):
-    """``d`` folded into [-L/2, L/2)."""
-    d = np.asarray(d, dtype=np.float64)
-    return d - L * np.floor(d / L + 0.5)
 
 
 def bin_index(rel, L, n_bins):

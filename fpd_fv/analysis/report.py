@@ -18,7 +18,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -26,6 +25,7 @@ import numpy as np
 import xarray as xr
 
 from .. import __version__
+from ..files import write_json_atomic
 from .drag import steady_drag
 from .io import open_run
 from .maps import (density_maps, displacement_correlation, dissipation_summary,
@@ -234,33 +234,8 @@ def _analyze(run, lags, transient, figures):
     if s_path.exists():
         summary = json.loads(s_path.read_text(encoding="utf-8"))
         summary["analysis"] = res
-        _write_json_atomic(s_path, summary)
+        write_json_atomic(s_path, summary)
     return res
-
-
-def _clean(obj):
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if hasattr(obj, "tolist"):
-        return _clean(obj.tolist())
-    return obj
-
-
-def _write_json_atomic(path: Path, data) -> None:
-    text = json.dumps(_clean(data), indent=2, sort_keys=True, allow_nan=False) + "\n"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def main(argv=None) -> int:

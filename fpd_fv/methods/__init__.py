@@ -1,49 +1,33 @@
 """Dynamics methods behind one interface, in a registry.
 
-A method owns its state and advances it by ``step(dt)``; the run loop in
-:mod:`fpd_fv.simulation` never asks which method it drives.  Interface::
+Every method is a subclass of :class:`fpd_fv.methods.base.Method` (the whole contract:
+construction, ``step``, ``max_dt``, checkpoint state, what it records, its summary
+entries and its own case checks).  The run loop (:mod:`fpd_fv.simulation`), the output
+and the summary only talk to that interface; none of them asks which method it is.
 
-    m = METHODS[name](case, positions, radius)
-    m.step(dt) -> StepInfo     # advance by dt, return per-step diagnostics
-    m.max_dt() -> float        # stability/accuracy bound for the next step
-    m.t, m.nstep, m.pos (N, 2, unwrapped), m.vel (N, 2)
+:data:`REGISTRY` names each method's class as ``"module:Class"``; the classes are
+imported on first use (:func:`get_method`), so the schema (:mod:`fpd_fv.config`) can
+take the method names from here without loading Numba.  Adding a method: write
+``methods/NAME.py`` with a ``Method`` subclass and add one line here.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import importlib
 
-METHODS: dict[str, type] = {}
+__all__ = ["REGISTRY", "METHODS", "get_method"]
 
+#: method name (``[method] name`` of case.toml) -> "module:Class"
+REGISTRY = {
+    "fpd": "fpd_fv.methods.fpd:FPD",
+    "rd": "fpd_fv.methods.rd:RD",
+}
 
-def register(name):
-    def deco(cls):
-        METHODS[name] = cls
-        cls.name = name
-        return cls
-    return deco
-
-
-@dataclass
-class StepInfo:
-    """Diagnostics of one step, probe (particle 0) components along x and y."""
-
-    t: float
-    dt: float
-    probe_x: float
-    probe_y: float
-    probe_vx: float
-    probe_vy: float
-    fluid_fx: float
-    fluid_fy: float
-    solid_fx: float
-    solid_fy: float
-    solver_iters: int = 0
-    solver_kind: str = ""
+#: the method names, in the order of the registry (the schema's choices)
+METHODS = tuple(REGISTRY)
 
 
-def get_method(name):
-    # import for registration side effects
-    from . import fpd  # noqa: F401
-    from . import rd  # noqa: F401
-
-    return METHODS[name]  # KeyError for a method that is not registered
+def get_method(name: str):
+    """The :class:`~fpd_fv.methods.base.Method` subclass registered as ``name``
+    (KeyError for a name that is not registered)."""
+    module, cls = REGISTRY[name].split(":")
+    return getattr(importlib.import_module(module), cls)

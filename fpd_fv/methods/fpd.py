@@ -26,13 +26,17 @@ the solid force ``(Omega'_0 / Omega_0) F_0^p`` with face sums.
 """
 from __future__ import annotations
 
+import logging
+import math
+
 import numpy as np
 from numba import njit
 
 from ..fluid import Fluid
+from ..friction import DragTable
 from ..profile import Profiles, shape_factors
 from ..viscous import ViscousSolver
-from . import StepInfo, register
+from .base import Method, StepInfo
 
 
 @njit(cache=True)
@@ -48,9 +52,9 @@ def _patch_dot(phi, origin, field):
     return s
 
 
-@register("fpd")
-class FPD:
-    """FPD state and step. Parameters come from the validated case (lattice units).
+class FPD(Method):
+    """FPD state and step (the :class:`~fpd_fv.methods.base.Method` contract).
+    Parameters come from the validated case (lattice units).
 
     Parameters
     ----------
@@ -59,9 +63,19 @@ class FPD:
     radius : (N,) float array
     interactions : object with ``compute(pos, force) -> None`` filling pair forces
         (N, 2), or None for no particle interactions (the lone probe).
+    table : fpd_fv.friction.DragTable (None: the packaged table), for the reference
+        drag C_D^(1) of the summary.
+
+    Records the MAC fields (``has_fields``); its summary adds the viscous solver's
+    ``amg_builds`` and ``solver_mean_iters``.
     """
 
-    def __init__(self, case, pos, radius, interactions=None):
+    name = "fpd"
+    has_fields = True
+
+    def __init__(self, case, pos, radius, interactions=None, table=None):
+        self.case = case
+        self.table = DragTable() if table is None else table
         L = case.system.L
         fl = case.fluid
         self.L = L
@@ -105,6 +119,34 @@ class FPD:
         self.vel[...] = d["vel"]
         self.fluid.load_state_dict(d)
         self.prof.update(self._wrapped())
+
+    # -- what it records ---------------------------------------------------------
+
+    def fields(self):
+        fl, pr = self.fluid, self.prof
+        return dict(u=fl.u, v=fl.v, p=fl.p, sumphi_c=pr.sumphi_c, eta_c=pr.eta_c,
+                    eta_n=pr.eta_n)
+
+    def mean_fields(self):
+        return dict(u=self.fluid.u, v=self.fluid.v, eta_c=self.prof.eta_c,
+                    eta_n=self.prof.eta_n, sumphi_c=self.prof.sumphi_c)
+
+    def fields_finite(self):
+        return math.isfinite(self.fluid.max_speed())
+
+    def reference_drag(self):
+        """C_D^(1) of the probe from the drag table (computed or extrapolated)."""
+        return self.table.probe_drag(self.case)
+
+    def summary_entries(self, C_D, steps_by_kind):
+        solver = self.solver
+        out = dict(amg_builds=solver.n_builds,
+                   solver_mean_iters=solver.total_iters / max(solver.n_solves, 1))
+        logging.getLogger("fpd_fv").info(
+            "viscous solves: %d (%s), AMG builds: %d, mean CG iterations %.2f",
+            solver.n_solves, steps_by_kind, solver.n_builds, out["solver_mean_iters"])
+        out.update(super().summary_entries(C_D, steps_by_kind))
+        return out
 
     def momentum(self):
         """Total fluid momentum (rho sum u, rho sum v) over the faces."""

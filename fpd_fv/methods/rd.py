@@ -8,8 +8,8 @@ Equation of motion of particle i (lattice units; no counter force, no rotation):
 with M_i = rho Omega_i [mass per length], Omega_i = sum phi_i, Omega'_i = sum phi_i^2 on
 the unit lattice (:func:`fpd_fv.profile.shape_factors`, the values FPD uses), F_i^p the
 soft-core pair force (SPEC section 2), zeta_i [force / velocity] the single-particle FPD
-drag C_D^(1)(L, a_i) of the calibration table (:mod:`fpd_fv.calibration`) or the case's
-``[rd] zeta_A``, ``zeta_B``.
+drag C_D^(1)(L, a_i) of the single-particle drag table (:mod:`fpd_fv.friction`), which
+the run hands to the method, or the case's ``[rd] zeta_A``, ``zeta_B``.
 
 Integrator: exponential velocity Verlet, exact for the friction.  With g = zeta/M,
 E = exp(-g dt), a = force/M::
@@ -33,8 +33,10 @@ import math
 import numpy as np
 from numba import njit
 
+from ..errors import CaseError
+from ..friction import DragTable
 from ..profile import shape_factors
-from . import StepInfo, register
+from .base import Method, StepInfo
 
 _SERIES_X = 0.1
 _SERIES_TERMS = 14  # x^14/14! < 1e-25 at x = 0.1
@@ -107,9 +109,8 @@ def _max_speed(vel):
     return m
 
 
-@register("rd")
-class RD:
-    """RD state and step; same interface as :class:`fpd_fv.methods.fpd.FPD`.
+class RD(Method):
+    """RD state and step (the :class:`~fpd_fv.methods.base.Method` contract).
 
     Parameters
     ----------
@@ -119,16 +120,22 @@ class RD:
     radius : (N,) float array; radius a_A is species A, anything else species B
     interactions : object with ``compute(pos, force)`` filling the pair forces (N, 2),
         or None (the lone probe).
+    table : fpd_fv.friction.DragTable (None: the packaged table), where the friction
+        comes from unless the case overrides it.
     friction : optional (zeta_A, zeta_B, sources) to bypass the case/table lookup.
+
+    No lattice fields; the summary adds zeta_A, zeta_B, zeta_source, and C_D1 is the
+    probe species' zeta (the drag of a lone RD probe).
 
     Attributes: t, nstep, pos (N, 2, unwrapped), vel (N, 2), F, F_eff, Omega0, Omega0p,
     zeta_A, zeta_B, zeta_source ({"A": info, "B": info}), zeta (N,), mass (N,).
     """
 
-    def __init__(self, case, pos, radius, interactions=None, friction=None):
-        from ..calibration import case_friction
+    name = "rd"
 
+    def __init__(self, case, pos, radius, interactions=None, table=None, friction=None):
         s = case.system
+        self.probe_species = s.probe
         self.L = s.L
         self.rho, self.xi = case.fluid.rho, case.fluid.xi
         self.F = case.drive.F
@@ -140,7 +147,7 @@ class RD:
         self.t = 0.0
         self.nstep = 0
         if friction is None:
-            friction = case_friction(case)
+            friction = (DragTable() if table is None else table).case_friction(case)
         self.zeta_A, self.zeta_B, self.zeta_source = friction
         # species 0 = A, 1 = B (by radius)
         self._sp = np.where(self.radius == s.a_A, 0, 1).astype(np.int64)
@@ -167,6 +174,24 @@ class RD:
         self._coef_dt = None
         self._coef = None
         self._forces(self._acc)
+
+    @classmethod
+    def check_case(cls, case, table):
+        """The friction zeta_A, zeta_B must be in the case or in the drag table."""
+        try:
+            table.case_friction(case)
+        except LookupError as exc:
+            raise CaseError(f"case.toml: RD needs the friction zeta_A, zeta_B: {exc}") from None
+
+    def reference_drag(self):
+        """The probe species' zeta: the drag of a lone RD probe."""
+        sp = self.probe_species
+        return (self.zeta_A if sp == "A" else self.zeta_B), self.zeta_source[sp]
+
+    def summary_entries(self, C_D, steps_by_kind):
+        out = dict(zeta_A=self.zeta_A, zeta_B=self.zeta_B, zeta_source=dict(self.zeta_source))
+        out.update(super().summary_entries(C_D, steps_by_kind))
+        return out
 
     @property
     def zeta(self):

@@ -1,0 +1,249 @@
+"""The single-particle drag table and its lookup: the RD friction zeta_i = C_D^(1)(L, a_i)
+(SPEC sections 4, 6).
+
+RD gives every particle a constant Stokes friction zeta_i.  SPEC section 4 fixes it as the
+drag coefficient that this project's own FPD gives for one particle of radius a_i alone
+in a periodic L x L box at F = 0.5,
+
+    C_D^(1)(L, a) = F_eff / V_mean,   F_eff = (Omega'/Omega) F,
+
+so that a lone particle moves identically in both methods (terminal velocity F_eff/zeta).
+The computed values live with their provenance in ``fpd_fv/data/calibration.json``
+(written by ``python -m fpd_fv calibrate``, :mod:`fpd_fv.calibration`).  For a box that
+is not in the table the value is extrapolated with the Hasimoto / Sangani-Acrivos law
+(SPEC section 6), c = pi a_h^2/L^2,
+
+    C_hyd(L) = 4 pi eta_s / (ln(L/a_h) - 1.3105 + c - 0.887 c^2 + 2.038 c^3),
+
+with one effective hydrodynamic radius a_h fitted to the computed sizes of that radius.
+The law is for the total force F over V, the *hydrodynamic* drag C_hyd = F / V =
+C_D^(1) Omega/Omega'; the factor Omega'/Omega of the smooth profile does not depend on L,
+so the fit is made on C_D^(1) Omega/Omega' and the result multiplied back:
+
+    zeta(L) = C_hyd(L; a_h) Omega'/Omega.
+
+Table format (JSON)::
+
+    {"description": ..., "entries": [
+        {"L": 64, "species": "A", "radius": 8.96, "xi": 1.0, "eta_p": 50.0,
+         "eta_s": 1.0, "rho": 1.0, "F": 0.5, "C_D1": ..., "C_D1_err": ...,
+         "provenance": {"fpd_fv": version, "commit": ..., "scheme": ...,
+                        "dt_policy": {...}, "t_end": ..., "transient": ..., "steps": ...,
+                        "date": ..., "steady_drift": ...}}, ...]}
+
+An entry applies to a case when L, the radius and the fluid parameters (xi, eta_p, eta_s,
+rho) match.
+
+The table is data: this module reads and merges it and looks values up, and runs
+nothing (the runs that fill it are :mod:`fpd_fv.calibration`'s).  :class:`DragTable`
+is the table a run hands its method (read once, on first use).
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .files import write_json_atomic
+
+__all__ = ["TABLE_PATH", "HASIMOTO_LAMBDA", "SA_C2", "SA_C3", "CALIBRATION_F",
+           "hasimoto_drag", "fit_hydrodynamic_radius", "load_table", "merge", "save_table",
+           "friction", "case_friction", "DragTable"]
+
+#: the packaged table
+TABLE_PATH = Path(__file__).resolve().parent / "data" / "calibration.json"
+
+#: Hasimoto's constant (SPEC section 6) and the Sangani-Acrivos coefficients
+HASIMOTO_LAMBDA = 1.3105
+SA_C2, SA_C3 = -0.887, 2.038
+
+#: the drag force of the calibration runs (SPEC section 4)
+CALIBRATION_F = 0.5
+
+_MATCH = 1e-9  # relative tolerance on radius and fluid parameters
+
+_DESCRIPTION = ("Single-particle FPD drag C_D1 = F_eff/V_mean of one particle alone in a "
+                "periodic L x L box at F = 0.5 (SPEC section 4): the RD friction. "
+                "Written by `python -m fpd_fv calibrate`; see fpd_fv/calibration.py.")
+
+
+# ----------------------------------------------------------------------------- the law
+
+
+def hasimoto_drag(L, a_h, eta_s=1.0):
+    """Hasimoto / Sangani-Acrivos drag per length of a cylinder of radius ``a_h`` in a
+    periodic L x L box: 4 pi eta_s / (ln(L/a_h) - 1.3105 + c - 0.887 c^2 + 2.038 c^3),
+    c = pi a_h^2 / L^2 (SPEC section 6).  Works on scalars or numpy arrays."""
+    import numpy as np
+
+    L = np.asarray(L, dtype=float)
+    c = np.pi * a_h * a_h / (L * L)
+    den = np.log(L / a_h) - HASIMOTO_LAMBDA + c + SA_C2 * c * c + SA_C3 * c ** 3
+    out = 4.0 * np.pi * eta_s / den
+    return float(out) if out.ndim == 0 else out
+
+
+def fit_hydrodynamic_radius(Ls, C_hyd, a0, eta_s=1.0):
+    """Effective radius a_h [lattice units] that fits hasimoto_drag(L, a_h) to the
+    hydrodynamic drags ``C_hyd`` at box sizes ``Ls`` (least squares in relative terms;
+    exact for one point).  ``a0`` is the starting guess (the nominal radius)."""
+    import numpy as np
+    from scipy.optimize import least_squares
+
+    Ls = np.asarray(Ls, dtype=float)
+    C = np.asarray(C_hyd, dtype=float)
+    hi = 0.45 * float(Ls.min())  # keep c well inside the law's range
+
+    def res(p):
+        return hasimoto_drag(Ls, p[0], eta_s) / C - 1.0
+
+    x0 = min(max(a0, 0.05 * a0), 0.99 * hi)
+    sol = least_squares(res, [x0], bounds=([1e-3 * a0], [hi]), xtol=1e-15, ftol=1e-15,
+                        gtol=1e-15)
+    return float(sol.x[0])
+
+
+# ----------------------------------------------------------------------------- the table
+
+
+def load_table(path=None):
+    """The table as a dict with key "entries" (a missing file is an empty table)."""
+    path = TABLE_PATH if path is None else Path(path)
+    if not path.exists():
+        return {"description": _DESCRIPTION, "entries": []}
+    with open(path, encoding="utf-8") as f:
+        table = json.load(f)
+    table.setdefault("entries", [])
+    return table
+
+
+def _same(x, y):
+    return abs(float(x) - float(y)) <= _MATCH * max(1.0, abs(float(y)))
+
+
+def _key(e):
+    return (int(e["L"]), float(e["radius"]), float(e.get("xi", 1.0)),
+            float(e.get("eta_p", 50.0)), float(e.get("eta_s", 1.0)), float(e.get("rho", 1.0)))
+
+
+def _applies(e, radius, xi, eta_p, eta_s, rho):
+    return (_same(e["radius"], radius) and _same(e.get("xi", 1.0), xi)
+            and _same(e.get("eta_p", 50.0), eta_p) and _same(e.get("eta_s", 1.0), eta_s)
+            and _same(e.get("rho", 1.0), rho))
+
+
+def merge(table, entries):
+    """Add ``entries`` to ``table`` (in place), replacing those with the same L, radius
+    and fluid; entries sorted by radius (largest first), then L.  Returns the table."""
+    new = {_key(e): e for e in table.get("entries", [])}
+    for e in entries:
+        new[_key(e)] = e
+    table["entries"] = sorted(new.values(), key=lambda e: (-e["radius"], e["L"]))
+    table.setdefault("description", _DESCRIPTION)
+    return table
+
+
+def save_table(table, path=None):
+    path = TABLE_PATH if path is None else Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_json_atomic(path, table)
+
+
+def friction(L, radius, xi=1.0, table=None, *, eta_p=50.0, eta_s=1.0, rho=1.0):
+    """RD friction zeta = C_D^(1)(L, radius) and a line saying where it comes from.
+
+    Parameters
+    ----------
+    L : box side [lattice units]
+    radius : particle radius a [lattice units]
+    xi, eta_p, eta_s, rho : fluid of the calibration (an entry must match them)
+    table : a table dict, a :class:`DragTable`, a path, or None for the packaged table
+
+    Returns ``(zeta, info)``: ``info`` is "computed" for a table entry, or
+    "extrapolated (fit to L = 64, 128; a_h = 8.123; largest fit residual 1.2%)" from the
+    Hasimoto-Sangani-Acrivos law fitted to the entries of this radius (also between
+    computed sizes).  At F = 0.5 inertia (Oseen length eta_s/(rho V) ~ 20 < L) bends
+    the computed drags away from this Stokes law in large boxes; the residual shows it.
+    Raises LookupError when the table holds nothing for this radius and fluid.
+    """
+    from .profile import shape_factors
+
+    if isinstance(table, DragTable):
+        table = table.table
+    elif table is None or isinstance(table, (str, Path)):
+        table = load_table(table)
+    mine = [e for e in table.get("entries", []) if _applies(e, radius, xi, eta_p, eta_s, rho)]
+    for e in mine:
+        if int(e["L"]) == int(L):
+            return float(e["C_D1"]), "computed"
+    if not mine:
+        raise LookupError(
+            f"no single-particle calibration for radius {radius:g} (xi={xi:g}, "
+            f"eta_p={eta_p:g}, eta_s={eta_s:g}, rho={rho:g}) in the table; run "
+            f"`python -m fpd_fv calibrate --L {int(L)}` or set [rd] zeta_A / zeta_B")
+    om, om2 = shape_factors(radius, xi)
+    mine.sort(key=lambda e: e["L"])
+    Ls = [float(e["L"]) for e in mine]
+    C_hyd = [float(e["C_D1"]) * om / om2 for e in mine]
+    a_h = fit_hydrodynamic_radius(Ls, C_hyd, radius, eta_s)
+    zeta = float(hasimoto_drag(float(L), a_h, eta_s) * om2 / om)
+    fit = ", ".join(str(int(x)) for x in Ls)
+    worst = max(abs(hasimoto_drag(x, a_h, eta_s) / c - 1.0) for x, c in zip(Ls, C_hyd))
+    return zeta, (f"extrapolated (fit to L = {fit}; a_h = {a_h:.4f}; "
+                  f"largest fit residual {100 * worst:.2g}%)")
+
+
+def case_friction(case, table=None):
+    """(zeta_A, zeta_B, sources) for an RD case: the [rd] overrides where given,
+    otherwise :func:`friction` at the case's L, radii and fluid.  ``sources`` maps
+    "A", "B" to the info line ("case.toml [rd] zeta_A" for an override)."""
+    s, fl = case.system, case.fluid
+    out, src = {}, {}
+    for sp, a in (("A", s.a_A), ("B", s.a_B)):
+        z = getattr(case.rd, f"zeta_{sp}")
+        if z is not None:
+            out[sp], src[sp] = float(z), f"case.toml [rd] zeta_{sp}"
+        else:
+            out[sp], src[sp] = friction(s.L, a, fl.xi, table, eta_p=fl.eta_p,
+                                        eta_s=fl.eta_s, rho=fl.rho)
+    return out["A"], out["B"], src
+
+
+
+class DragTable:
+    """The single-particle drag table of a run, read once on first use.
+
+    ``source``: a table dict, a path, or None for the packaged table
+    (:data:`TABLE_PATH`).  A run builds one and hands it to its method, which asks it
+    for the friction (:meth:`case_friction`) or for the reference drag of its probe
+    (:meth:`probe_drag`); the method itself reads no file.
+    """
+
+    def __init__(self, source=None):
+        self._source = source
+        self._table = source if isinstance(source, dict) else None
+
+    @property
+    def table(self) -> dict:
+        """The table dict (read from its file the first time)."""
+        if self._table is None:
+            self._table = load_table(self._source)
+        return self._table
+
+    def friction(self, L, radius, xi=1.0, *, eta_p=50.0, eta_s=1.0, rho=1.0):
+        """:func:`friction` on this table."""
+        return friction(L, radius, xi, self.table, eta_p=eta_p, eta_s=eta_s, rho=rho)
+
+    def case_friction(self, case):
+        """:func:`case_friction` on this table."""
+        return case_friction(case, self)
+
+    def probe_drag(self, case):
+        """(C_D^(1) of the case's probe alone, its source line): the table value at the
+        case's L, probe radius and fluid, or (None, "unavailable: why") when the table
+        has nothing for them or cannot be read."""
+        fl = case.fluid
+        try:
+            return self.friction(case.system.L, case.a_probe, fl.xi, eta_p=fl.eta_p,
+                                 eta_s=fl.eta_s, rho=fl.rho)
+        except (LookupError, OSError, ValueError) as exc:
+            return None, f"unavailable: {exc}"

@@ -1,0 +1,201 @@
+"""The case-directory protocol: run, resume or extend ``CASE_DIR`` and say how it went.
+
+``run_case_dir(CASE_DIR)`` reads ``CASE_DIR/case.toml``, runs it, and leaves in
+``CASE_DIR/output/`` the run's own files, ``run.log`` and ``summary.json`` (written
+last and atomically, so its presence means the run finished).  What is already there
+decides what happens:
+
+- nothing, or a checkpoint of the same case: the run starts, or resumes;
+- a finished run (summary.json) whose case has a larger ``[run] t_end``: it is
+  extended from its last checkpoint; any other finished run is refused (or deleted
+  first with ``overwrite``);
+- a case directory that another live process runs: refused as busy.
+
+It returns a :class:`RunResult` (an exit code of :mod:`fpd_fv.errors`, a status word,
+the one-line message, the summary) and prints nothing itself: ``fpd_fv CASE_DIR``
+(:mod:`fpd_fv.cli`) and the sweep's tasks (:mod:`fpd_fv.sweep.task`) both call it and
+report the result their own way.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import shutil
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import __version__
+from .config import CaseError, load_case
+from .errors import (EXIT_BLOWUP, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, PROG,
+                     BlowUp, Interrupted, OutputFailure, RunBusy)
+from .files import jsonable, write_json_atomic
+from .progress import Progress
+
+__all__ = ["OUTPUT_DIR", "SUMMARY_FILE", "LOG_FILE", "RunResult", "run_case_dir"]
+
+OUTPUT_DIR = "output"
+SUMMARY_FILE = "summary.json"
+LOG_FILE = "run.log"
+
+#: ``extra=`` for records that go to run.log only (stderr gets its own one line)
+_FILE_ONLY = {"file_only": True}
+
+
+@dataclass
+class RunResult:
+    """How one run of a case directory went.
+
+    ``status``: "done"; "refused" (a bad case or usage, nothing was run); "busy"
+    (another process runs the case directory); "interrupted" (Ctrl-C, SIGINT or
+    SIGTERM: the partial run is kept); "blowup" (non-finite or runaway state);
+    "failed" (the run failed: output, or a bug; traceback in run.log).
+    ``exit_code``: the code of :mod:`fpd_fv.errors` for it.  ``message``: one line for
+    the user (None when done).  ``summary`` and ``summary_path`` of a finished run.
+    """
+
+    status: str
+    exit_code: int
+    message: str | None = None
+    summary: dict | None = None
+    summary_path: Path | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "done"
+
+
+def _refused(message: str) -> RunResult:
+    return RunResult("refused", EXIT_USAGE, message)
+
+
+def run_case_dir(case_dir, overwrite: bool = False, threads: int | None = None) -> RunResult:
+    """Run (or resume, or extend) the case in ``case_dir``; see the module docstring.
+
+    ``overwrite``: delete ``output/`` and start over.  ``threads``: threads of the
+    parallel kernels (None: ``$FPD_FV_THREADS``, else every core).  Never raises for a
+    failed run: the result says what happened.
+    """
+    case_dir = Path(case_dir)
+    try:
+        case = load_case(case_dir)
+    except CaseError as exc:
+        return _refused(str(exc))
+
+    outdir = case_dir / OUTPUT_DIR
+    if outdir.exists() and not outdir.is_dir():
+        return _refused(f"{outdir} exists and is not a directory; move it away")
+    extend = False
+    if (outdir / SUMMARY_FILE).exists() and not overwrite:
+        # a finished run is extended (not clobbered) when t_end was raised
+        extend = _can_extend(outdir, case)
+        if not extend:
+            return _refused(f"{OUTPUT_DIR}/ already holds a finished run; raise [run] t_end "
+                            f"to extend it or use --overwrite to start over")
+
+    try:  # before touching output/, so a broken install writes nothing
+        from . import threads as threads_mod
+        from .simulation import check_supported, run_case
+    except ImportError as exc:
+        return RunResult("failed", EXIT_FAILED, f"cannot load the solver ({exc})")
+    try:
+        n_threads = threads_mod.set_threads(threads)
+    except ValueError as exc:  # a bad FPD_FV_THREADS
+        return _refused(str(exc))
+    try:
+        # what this version cannot run, a running case, or a checkpoint that cannot be
+        # resumed is refused here, before anything is written
+        check_supported(case, None if overwrite else outdir)
+    except RunBusy as exc:
+        return RunResult("busy", EXIT_USAGE, str(exc))
+    except CaseError as exc:
+        return _refused(str(exc))
+
+    if overwrite and outdir.exists():
+        shutil.rmtree(outdir)
+    outdir.mkdir(exist_ok=True)
+    if extend:  # the checkpoint carries the run on; the old summary is no longer true
+        (outdir / SUMMARY_FILE).unlink()
+
+    log, handlers = _setup_logging(outdir / LOG_FILE)
+    progress = Progress(case.run.t_end, every=case.run.progress_every)
+    try:
+        log.info("fpd_fv %s: case %s", __version__, case_dir)
+        log.info("resolved configuration: %s", json.dumps(case.to_dict(), sort_keys=True))
+        log.info("threads: %d (Numba threading layer %s)", n_threads,
+                 threads_mod.info()["layer"])
+        try:
+            summary = run_case(case, outdir, progress=progress)
+        finally:
+            progress.close()
+        path = write_json_atomic(outdir / SUMMARY_FILE, summary)
+        log.info("summary: %s", json.dumps(jsonable(summary), sort_keys=True))
+    except KeyboardInterrupt:
+        log.warning("interrupted", extra=_FILE_ONLY)
+        return RunResult("interrupted", EXIT_INTERRUPTED,
+                         f"interrupted; {outdir} keeps the partial run (no {SUMMARY_FILE})")
+    except Interrupted as exc:
+        log.warning("%s", exc, extra=_FILE_ONLY)
+        return RunResult("interrupted", 128 + exc.signum, str(exc))
+    except BlowUp as exc:
+        log.error("%s", exc, extra=_FILE_ONLY)
+        return RunResult("blowup", EXIT_BLOWUP, str(exc))
+    except OutputFailure as exc:
+        log.error("%s", exc, exc_info=True, extra=_FILE_ONLY)
+        return RunResult("failed", EXIT_FAILED, str(exc))
+    except RunBusy as exc:  # another process took the lock after the check
+        log.error("%s", exc, extra=_FILE_ONLY)
+        return RunResult("busy", EXIT_USAGE, str(exc))
+    except CaseError as exc:  # the solver found a problem with the case itself
+        log.error("%s", exc, extra=_FILE_ONLY)
+        return _refused(str(exc))
+    except Exception as exc:  # noqa: BLE001
+        log.error("run failed", exc_info=True, extra=_FILE_ONLY)
+        return RunResult("failed", EXIT_FAILED,
+                         f"run failed: {type(exc).__name__}: {exc} (traceback in "
+                         f"{outdir / LOG_FILE})")
+    finally:
+        for h in handlers:
+            log.removeHandler(h)
+            h.close()
+    return RunResult("done", EXIT_OK, None, summary, path)
+
+
+class _QuietFileHandler(logging.FileHandler):
+    """run.log that fails silently: on a full disk logging's default would print a
+    traceback to stderr for every record, burying the one error line."""
+
+    def handleError(self, record):  # noqa: N802 - logging's name
+        pass
+
+
+def _setup_logging(logfile: Path) -> tuple[logging.Logger, list[logging.Handler]]:
+    """Logger "fpd_fv": everything from INFO to run.log, warnings also to stderr."""
+    log = logging.getLogger(PROG)
+    log.setLevel(logging.INFO)
+    log.propagate = False
+    to_file = _QuietFileHandler(logfile, encoding="utf-8")
+    to_file.setFormatter(logging.Formatter(
+        "%(asctime)s %(levelname)-7s %(name)s: %(message)s"))
+    to_file.setLevel(logging.INFO)
+    to_console = logging.StreamHandler(sys.stderr)
+    to_console.setFormatter(logging.Formatter(f"{PROG}: %(levelname)s: %(message)s"))
+    to_console.setLevel(logging.WARNING)
+    to_console.addFilter(lambda record: not getattr(record, "file_only", False))
+    for h in (to_file, to_console):
+        log.addHandler(h)
+    return log, [to_file, to_console]
+
+
+def _can_extend(outdir: Path, case) -> bool:
+    """True when a finished run in ``outdir`` can be extended to the case's t_end."""
+    try:
+        summary = json.loads((outdir / SUMMARY_FILE).read_text())
+        from . import checkpoint
+
+        meta, _ = checkpoint.load(outdir, case)
+    except Exception:  # noqa: BLE001 - anything unusable means: not extendable
+        return False
+    return case.run.t_end > float(summary.get("t_end", math.inf)) * (1 + 1e-12) \
+        and abs(meta["t"] - float(summary["t_end"])) <= 1e-9 * max(1.0, meta["t"])

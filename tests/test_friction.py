@@ -1,0 +1,96 @@
+"""The single-particle drag table (SPEC sections 4, 6; fpd_fv.friction): lookup,
+extrapolation with the Hasimoto-Sangani-Acrivos law, and the reference drag of a run."""
+import copy
+
+import pytest
+
+from fpd_fv import friction as fr
+from fpd_fv.calibration import calibration_case, entry_from_summary
+from fpd_fv.profile import shape_factors
+
+PROVENANCE_KEYS = {"fpd_fv", "commit", "scheme", "dt_policy", "t_end", "transient",
+                   "steps", "date", "steady_drift"}
+
+
+def fake_summary(L, probe="A", C_D=20.0):
+    """A lone-particle FPD run_case summary, as the calibration runs write it."""
+    case = calibration_case(L, probe)
+    a = case.a_probe
+    om, om2 = shape_factors(a, 1.0)
+    F_eff = om2 / om * 0.5
+    return {"method": "fpd", "scheme": "implicit", "version": "0.test", "L": L, "N": 1,
+            "F": 0.5, "F_eff": F_eff, "a_probe": a, "steps": 123, "t_end": case.run.t_end,
+            "dt_min": 0.05, "dt_max": 4.0, "C_D": C_D, "C_D_err": 0.01,
+            "V_mean": F_eff / C_D, "steady_drift": 1e-4, "case": case.to_dict(),
+            "date": "2026-01-01T00:00:00+00:00", "commit": "abc1234"}
+
+
+def synthetic_table(a_h, Ls, radius=8.96, species="A"):
+    om, om2 = shape_factors(radius, 1.0)
+    entries = []
+    for L in Ls:
+        e = entry_from_summary(fake_summary(L, species))
+        e["C_D1"] = fr.hasimoto_drag(L, a_h) * om2 / om
+        entries.append(e)
+    return fr.merge({"entries": []}, entries)
+
+
+def test_shipped_table_is_valid():
+    table = fr.load_table()
+    assert {(e["L"], e["species"]) for e in table["entries"]} >= {(64, "A"), (64, "B")}
+    for e in table["entries"]:
+        assert set(e["provenance"]) >= PROVENANCE_KEYS
+        assert e["F"] == 0.5 and e["C_D1"] > 0 and 0 < e["C_D1_err"] < 0.01 * e["C_D1"]
+        assert abs(e["provenance"]["steady_drift"]) < 0.01
+        assert e["radius"] == (8.96 if e["species"] == "A" else 6.4)
+
+
+def test_exact_lookup():
+    table = synthetic_table(10.0, [64, 128])
+    table["entries"][0]["C_D1"] = 17.25  # L = 64 (sorted by L within a radius)
+    assert fr.friction(64, 8.96, table=table) == (17.25, "computed")
+    shipped = fr.load_table()
+    e = next(e for e in shipped["entries"] if e["L"] == 64 and e["species"] == "B")
+    assert fr.friction(64, 6.4) == (e["C_D1"], "computed")
+
+
+def test_extrapolation_reproduces_the_law():
+    a_h = 10.3
+    table = synthetic_table(a_h, [64, 128, 256])
+    om, om2 = shape_factors(8.96, 1.0)
+    for L in (96, 512, 1024):
+        zeta, info = fr.friction(L, 8.96, table=table)
+        assert zeta == pytest.approx(fr.hasimoto_drag(L, a_h) * om2 / om, rel=1e-6)
+        assert info.startswith("extrapolated (fit to L = 64, 128, 256; a_h = 10.3000")
+    # a single size fixes a_h exactly
+    zeta, info = fr.friction(512, 8.96, table=synthetic_table(a_h, [128]))
+    assert zeta == pytest.approx(fr.hasimoto_drag(512, a_h) * om2 / om, rel=1e-6)
+    assert "fit to L = 128;" in info
+
+
+def test_lookup_refuses_other_radius_or_fluid():
+    table = synthetic_table(10.0, [64])
+    with pytest.raises(LookupError, match="radius 7"):
+        fr.friction(64, 7.0, table=table)
+    with pytest.raises(LookupError, match="eta_p=20"):
+        fr.friction(64, 8.96, table=table, eta_p=20.0)
+
+
+def test_fpd_summary_reference_for_unknown_radius():
+    """An FPD run's C_D1 is the table value for its probe, or None (with the reason)
+    where the table has nothing for its radius; its summary entries carry both."""
+    from fpd_fv.methods.fpd import FPD
+
+    case = calibration_case(64, "A")
+    table = fr.DragTable()
+    C1 = fr.friction(64, 8.96)[0]
+    assert table.probe_drag(case) == (C1, "computed")
+    f = FPD(case, [[32.0, 32.0]], [8.96], table=table).summary_entries(40.0, {})
+    assert {k: f[k] for k in ("C_D1", "C_D1_source", "C_D_ratio")} == \
+        {"C_D1": C1, "C_D1_source": "computed", "C_D_ratio": 40.0 / C1}
+    d = copy.deepcopy(case.to_dict())
+    d["system"]["a_A"] = 7.5
+    other = type(case).from_dict(d)
+    f = FPD(other, [[32.0, 32.0]], [7.5], table=table).summary_entries(40.0, {})
+    assert f["C_D1"] is None and f["C_D_ratio"] is None
+    assert f["C_D1_source"].startswith("unavailable: no single-particle calibration")
