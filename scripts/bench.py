@@ -36,13 +36,13 @@ figure 1's explicit run):
 
     python scripts/bench.py [--quick] [--json bench.json] [--only 1,2,3,4,5]
 
-Reuses scripts/bench_fluid.py (timers) and scripts/bench_particles.py (the RD
-benchmark and its box sizes).
+Times through the run loop's own hooks (``Runner(timers=..., on_loop_start=...)``,
+:class:`fpd_fv.timing.Timers`); reuses scripts/bench_particles.py (the RD benchmark and
+its box sizes).
 """
 from __future__ import annotations
 
 import argparse
-import contextlib
 import ctypes
 import json
 import math
@@ -59,15 +59,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_fluid  # noqa: E402  (Timed: accumulate wall time of a callable)
 import bench_particles  # noqa: E402  (bench: the RD step; box_for: L holding N disks)
 
-from fpd_fv import fluid as fluid_mod  # noqa: E402
-from fpd_fv import viscous as viscous_mod  # noqa: E402
 from fpd_fv.analysis.drag import drag_coefficient  # noqa: E402
 from fpd_fv.config import Case  # noqa: E402
-from fpd_fv.methods import fpd as fpd_mod  # noqa: E402
 from fpd_fv.poisson import Projector  # noqa: E402
-from fpd_fv.simulation import Runner, _StopFlag, single_threaded_blas  # noqa: E402
-
-EXPLICIT_DT = 0.004
+from fpd_fv.simulation import Runner, StopFlag, single_threaded_blas  # noqa: E402
+from fpd_fv.timestep import TimeStep  # noqa: E402
+from fpd_fv.timing import Timers  # noqa: E402
 
 
 def _g(x, digits=5):
@@ -85,13 +82,12 @@ def fmt(s, f="{:.3g}"):
     return f"{f.format(s['median'])} [{f.format(s['min'])}, {f.format(s['max'])}]"
 
 
-def run_loop(case, outdir, instrument=None):
+def run_loop(case, outdir, timers=None, on_loop_start=None):
     """Run (or resume/extend) ``case`` in ``outdir`` with the real run loop; return the
-    Runner (its method ``r.m`` holds the final state), the summary and the wall time."""
-    with _StopFlag() as stop:
-        r = Runner(case, outdir, None, stop)
-        if instrument is not None:
-            instrument(r)
+    Runner (its method ``r.m`` holds the final state), the summary and the wall time.
+    ``timers``, ``on_loop_start``: the run loop's own hooks (:class:`Runner`)."""
+    with StopFlag() as stop:
+        r = Runner(case, outdir, None, stop, timers=timers, on_loop_start=on_loop_start)
         w0 = time.perf_counter()
         summary = r.run()
         return r, summary, time.perf_counter() - w0
@@ -121,17 +117,13 @@ FIG1_RUNS = (("implicit", "implicit", {}), ("implicit_dtmax4", "implicit", {"dt_
 # -- figure 1 ----------------------------------------------------------------------
 def steady_rate(m, case, seconds, dt0):
     """Simulated time per wall second of ``m`` over at least ``seconds`` of steps (the
-    run loop's dt rule; a fixed dt for the explicit scheme)."""
-    r = case.run
+    run loop's dt rule, :class:`fpd_fv.timestep.TimeStep`, without an end time)."""
+    policy = TimeStep.of(case)
     dt, t0, n = dt0, m.t, 0
     w0 = time.perf_counter()
     while n < 3 or time.perf_counter() - w0 < seconds:
-        if case.scheme == "explicit":
-            m.step(EXPLICIT_DT)
-        else:
-            h = min(r.dt_max, dt, m.max_dt(r.cfl, r.max_disp))
-            m.step(h)
-            dt = h * r.dt_growth
+        h, dt = policy.choose(dt, m, m.t)
+        m.step(h)
         n += 1
     return (m.t - t0) / (time.perf_counter() - w0), dt
 
@@ -190,80 +182,38 @@ def fig1(t_answer, repeats, seconds, workdir, quick):
 
 
 # -- figure 2 ----------------------------------------------------------------------
-STENCILS = ("advection_faces_to_faces", "stress_div_faces_to_faces", "grad_center_to_faces",
-            "_residual", "_add_increment", "_store_increment")
 SPLIT = ("profile", "coupling", "operator", "solve", "projection", "particles", "stencils",
          "output", "python")
 
 
-@contextlib.contextmanager
-def patched_kernels(table):
-    """Time the module-level kernels Fluid.step and FPD.step call (restored after)."""
-    saved = []
-    for name in STENCILS:
-        saved.append((fluid_mod, name, getattr(fluid_mod, name)))
-        setattr(fluid_mod, name, bench_fluid.Timed(table, "stencils", getattr(fluid_mod, name)))
-    saved.append((fpd_mod, "_patch_dot", fpd_mod._patch_dot))
-    fpd_mod._patch_dot = bench_fluid.Timed(table, "coupling", fpd_mod._patch_dot)
-    op = viscous_mod.ViscousOperator.update
-    saved.append((viscous_mod.ViscousOperator, "update", op))
-
-    def op_update(self, *a, **k):
-        t = time.perf_counter()
-        try:
-            return op(self, *a, **k)
-        finally:
-            table["operator"] = table.get("operator", 0.0) + time.perf_counter() - t
-
-    viscous_mod.ViscousOperator.update = op_update
-    try:
-        yield table
-    finally:
-        for obj, name, fn in saved:
-            setattr(obj, name, fn)
+def step_timers(r):
+    """Timers on the public callables of the method a Runner drives (its profiles,
+    solver, projection, pair forces and fluid step), wrapped on the instances: the
+    run loop itself times "loop", "step" and "output" (:class:`fpd_fv.timing.Timers`).
+    ``stencils`` is the fluid step without its solve and projection; the probe's
+    fluid force falls into ``python``."""
+    timers, m = r.timers, r.m
+    if m.interactions is not None:
+        m.interactions.compute = timers.wrap(m.interactions.compute, "particles")
+    m.prof.update = timers.wrap(m.prof.update, "profile")
+    m.prof.spread = timers.wrap(m.prof.spread, "coupling")
+    m.prof.average = timers.wrap(m.prof.average, "coupling")
+    m.solver.op.update = timers.wrap(m.solver.op.update, "operator")
+    m.solver.solve = timers.wrap(m.solver.solve, "solve+operator")
+    m.fluid.proj.project = timers.wrap(m.fluid.proj.project, "projection")
+    m.fluid.step = timers.wrap(m.fluid.step, "fluid")
 
 
-def instrument_runner(table):
-    def inst(r):
-        m = r.m
-        if m.interactions is not None:
-            m.interactions.compute = bench_fluid.Timed(table, "particles", m.interactions.compute)
-        m.prof.update = bench_fluid.Timed(table, "profile", m.prof.update)
-        m.prof.spread = bench_fluid.Timed(table, "coupling", m.prof.spread)
-        m.prof.average = bench_fluid.Timed(table, "coupling", m.prof.average)
-        m.solver.solve = bench_fluid.Timed(table, "solve+operator", m.solver.solve)
-        m.fluid.proj.project = bench_fluid.Timed(table, "projection", m.fluid.proj.project)
-        r._records = bench_fluid.Timed(table, "output", r._records)
-        # checkpoints inside the loop (every checkpoint_every wall seconds) are output;
-        # the ones before and after it are not part of a step
-        ckpt, in_loop = r.checkpoint, [False]
-
-        def checkpoint():
-            if not in_loop[0]:
-                return ckpt()
-            t = time.perf_counter()
-            try:
-                return ckpt()
-            finally:
-                table["output"] = table.get("output", 0.0) + time.perf_counter() - t
-
-        r.checkpoint = checkpoint
-        timed_loop = bench_fluid.Timed(table, "loop", r._loop)
-
-        def loop():
-            # counters after the resume, at the start of the timed chunk
-            sv = r.m.solver
-            r._steps0, r._iters0 = r.m.nstep, sv.total_iters
-            r._solves0, r._builds0 = sv.n_solves, sv.n_builds
-            in_loop[0] = True
-            table.clear()  # drop what the resume itself cost (profiles rebuilt on load)
-            try:
-                return timed_loop()
-            finally:
-                in_loop[0] = False
-
-        r._loop = loop
-    return inst
+def start_of_chunk(counters):
+    """``on_loop_start``: wrap the method's pieces, drop what the resume itself cost
+    (profiles rebuilt on load) and note the counters where the timed chunk starts."""
+    def hook(r):
+        step_timers(r)
+        r.timers.clear()
+        sv = r.m.solver
+        counters.update(steps=r.m.nstep, iters=sv.total_iters, solves=sv.n_solves,
+                        builds=sv.n_builds)
+    return hook
 
 
 def fft_unit_ms(L, reps=30):
@@ -287,21 +237,24 @@ def fig2_L(L, phi, t_warm, steps, repeats, workdir):
     t_end, rows = t_warm, []
     for _ in range(repeats):
         fft_before = fft_unit_ms(L)
-        table = {}
+        timers, c0 = Timers(), {}
         t_end += steps * dt
-        with patched_kernels(table):
-            r, _, _ = run_loop(fpd_case(L, phi, "implicit", t_end), out, instrument_runner(table))
+        r, _, _ = run_loop(fpd_case(L, phi, "implicit", t_end), out, timers,
+                           start_of_chunk(c0))
         fft = 0.5 * (fft_before + fft_unit_ms(L))
         m, sv = r.m, r.m.solver
-        n = max(int(m.nstep - r._steps0), 1)
-        ms = {k: 1e3 * v / n for k, v in table.items()}
+        n = max(int(m.nstep - c0["steps"]), 1)
+        ms = {k: 1e3 * v / n for k, v in timers.seconds.items()}
         ms["solve"] = ms.pop("solve+operator", 0.0) - ms.get("operator", 0.0)
+        ms["stencils"] = ms.pop("fluid", 0.0) - ms["solve"] - ms.get("operator", 0.0) \
+            - ms.get("projection", 0.0)
+        ms.pop("step", None)
         loop = ms.pop("loop")
         ms["python"] = loop - sum(ms.get(k, 0.0) for k in SPLIT if k != "python")
         rows.append({"steps": n, "step_ms": loop, "split_ms": ms, "fft_ms": fft,
                      "step_over_fft": loop / fft, "dt": r.loop["dt"],
-                     "cg_iters": (sv.total_iters - r._iters0) / max(sv.n_solves - r._solves0, 1),
-                     "rebuilds": int(sv.n_builds - r._builds0), "kinds": dict(r.kinds)})
+                     "cg_iters": (sv.total_iters - c0["iters"]) / max(sv.n_solves - c0["solves"], 1),
+                     "rebuilds": int(sv.n_builds - c0["builds"]), "kinds": dict(r.kinds)})
         dt = r.loop["dt"]
     res = {"L": L, "phi": phi, "N": int(r.m.N), "repeats": rows,
            "step_ms": spread([x["step_ms"] for x in rows]),

@@ -25,6 +25,7 @@ import time
 
 from fpd_fv.config import Case
 from fpd_fv.methods.fpd import FPD
+from fpd_fv.timestep import TimeStep
 
 
 class Timed:
@@ -57,16 +58,19 @@ def make(L, scheme):
 
 
 def advance(m, c, t_end):
-    dt = c.run.dt_init
-    while m.t < t_end:
-        dt = min(c.run.dt_max, dt, m.max_dt(c.run.cfl, c.run.max_disp))
-        m.step(dt)
-        dt *= c.run.dt_growth
+    """Step ``m`` to ``t_end`` by the run loop's dt rule; return the carried step."""
+    policy = TimeStep.of(c)
+    dt = policy.initial()
+    while m.t < t_end * (1 - 1e-12):
+        h, dt = policy.choose(dt, m, m.t, t_end)
+        m.step(h)
+    return dt
 
 
 def bench_L(L, n_impl, n_expl, t_warm):
     c, m = make(L, "implicit")
-    advance(m, c, t_warm)
+    dt = advance(m, c, t_warm)
+    policy = TimeStep.of(c)
     ce, me = make(L, "explicit")
     # same developed state for the explicit scheme
     me.fluid.u[:], me.fluid.v[:], me.fluid.p[:] = m.fluid.u, m.fluid.v, m.fluid.p
@@ -76,11 +80,10 @@ def bench_L(L, n_impl, n_expl, t_warm):
     table = {}
     instrument(m, table)
     b0, it0, s0 = m.solver.n_builds, m.solver.total_iters, m.solver.n_solves
-    dt = min(c.run.dt_max, m.max_dt(c.run.cfl, c.run.max_disp))
     t0, w0 = m.t, time.perf_counter()
     for _ in range(n_impl):
-        dt = min(c.run.dt_max, dt * c.run.dt_growth, m.max_dt(c.run.cfl, c.run.max_disp))
-        m.step(dt)
+        h, dt = policy.choose(dt, m, m.t)
+        m.step(h)
     wall_i = time.perf_counter() - w0
     rate_i = (m.t - t0) / wall_i
     te0, w0 = me.t, time.perf_counter()
@@ -93,7 +96,7 @@ def bench_L(L, n_impl, n_expl, t_warm):
     step_ms = 1e3 * wall_i / n_impl
     ms["rest"] = step_ms - sum(ms.values())
     return {
-        "L": L, "dt_implicit": dt, "step_ms": step_ms, "split_ms": ms,
+        "L": L, "dt_implicit": h, "step_ms": step_ms, "split_ms": ms,
         "cg_iters_per_step": (m.solver.total_iters - it0) / (m.solver.n_solves - s0),
         "amg_rebuilds": m.solver.n_builds - b0, "steps": n_impl,
         "explicit_step_ms": 1e3 * wall_e / n_expl,
