@@ -378,7 +378,7 @@ def fig3_check(lammps, N, dt, steps):
     case, m = rd_method(N, dt)
     p = case.potential
     lm = LammpsRD(lammps, m, p.epsilon, p.cutoff, dt)
-    f_ref = m._fpart.copy()
+    f_ref = m.pair_force.copy()
     f_ref[0, 0] += m.F  # the probe force, as fix addforce adds it (bare, see LammpsRD)
     f_l = lm.forces()
     f_rel = float(np.max(np.abs(f_l - f_ref)) / np.max(np.abs(f_ref)))

@@ -21,9 +21,10 @@ def test_dense_fpd_keeps_total_momentum_zero(phi):
         m.step(1.0)
     px, py = m.momentum()
     # overlapping starts push hard: pair forces are O(1) per contact, yet they cancel
-    assert np.abs(m._fpart).max() > 0.1
-    assert abs(m._fpart.sum(axis=0)).max() < 1e-12 * np.abs(m._fpart).max() * len(radius)
-    scale = (m.F + np.abs(m._fpart).sum()) * m.t * 64 ** 2
+    f = m.pair_force
+    assert np.abs(f).max() > 0.1
+    assert abs(f.sum(axis=0)).max() < 1e-12 * np.abs(f).max() * len(radius)
+    scale = (m.F + np.abs(f).sum()) * m.t * 64 ** 2
     assert abs(px) < 1e-13 * scale and abs(py) < 1e-13 * scale
 
 

@@ -120,6 +120,14 @@ class FPD(Method):
         self.fluid.load_state_dict(d)
         self.prof.update(self._wrapped())
 
+    @property
+    def pair_force(self):
+        """(N, 2) pair forces F_i^p of the last force evaluation, at R^n of the last
+        step (read-only)."""
+        v = self._fpart.view()
+        v.flags.writeable = False
+        return v
+
     # -- what it records ---------------------------------------------------------
 
     def fields(self):

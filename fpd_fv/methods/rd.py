@@ -194,6 +194,14 @@ class RD(Method):
         return out
 
     @property
+    def pair_force(self):
+        """(N, 2) pair forces F_i^p of the last force evaluation, at the current
+        positions (read-only)."""
+        v = self._fpart.view()
+        v.flags.writeable = False
+        return v
+
+    @property
     def zeta(self):
         """(N,) friction of each particle."""
         return self._zeta[self._sp]
