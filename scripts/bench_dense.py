@@ -35,8 +35,7 @@ from fpd_fv.config import Case
 from fpd_fv.methods import get_method
 from fpd_fv.simulation import initial_state, interactions_for, single_threaded_blas
 from fpd_fv.threads import set_threads
-
-GROWTH, CFL, MAX_DISP = 1.1, 0.5, 0.1
+from fpd_fv.timestep import TimeStep
 SCHEMES = {
     "old": ({"method": {"solver": "jacobi"}, "solver": {"projection": "standard"},
              "run": {"dt_max": 1.0}}),
@@ -57,15 +56,15 @@ class Stepper:
     """A model and its adaptive dt (the run loop's rule) across calls."""
 
     def __init__(self, case, m, dt):
-        self.m, self.r, self.dt = m, case.run, dt
+        self.m, self.policy, self.dt = m, TimeStep.of(case), dt
 
     def run(self, seconds=None, steps=None):
         """Step for at least ``seconds`` of wall time (or ``steps``); return (sim, wall)."""
-        m, r = self.m, self.r
+        m = self.m
         t0, s0, n = time.perf_counter(), m.t, 0
         while True:
-            self.dt = min(r.dt_max, r.dt_growth * self.dt, m.max_dt(r.cfl, r.max_disp))
-            m.step(self.dt)
+            h, self.dt = self.policy.choose(self.dt, m, m.t)
+            m.step(h)
             n += 1
             wall = time.perf_counter() - t0
             if (steps is not None and n >= steps) or (seconds is not None and wall >= seconds):
@@ -74,7 +73,6 @@ class Stepper:
 
 def bench(L, phi, t_dev, repeats, seconds):
     case_new, dev = build(L, phi, "new")
-    Stepper(case_new, dev, 0.05).run(steps=10 ** 9) if False else None
     s = Stepper(case_new, dev, 0.05)
     while dev.t < t_dev:
         s.run(steps=1)
@@ -93,7 +91,7 @@ def bench(L, phi, t_dev, repeats, seconds):
             rate[name].append(sim / wall)
     ratio = np.array(rate["new"]) / np.array(rate["old"])
     out = {"L": L, "phi": phi, "N": dev.N, "t_dev": t_dev,
-           "dt_max": {k: st.r.dt_max for k, st in steppers.items()}}
+           "dt_max": {k: st.policy.dt_max for k, st in steppers.items()}}
     for name in SCHEMES:
         r = np.array(rate[name])
         out[name] = {"sim_per_wall": float(np.median(r)), "min": float(r.min()),

@@ -37,6 +37,7 @@ from fpd_fv.config import Case
 from fpd_fv.methods import get_method
 from fpd_fv.simulation import initial_state, interactions_for, single_threaded_blas
 from fpd_fv.threads import set_threads
+from fpd_fv.timestep import TimeStep
 
 GROWTH, CFL, MAX_DISP = 1.1, 0.5, 0.1
 
@@ -51,12 +52,13 @@ def model(L, phi, projection, solver, seed=1):
 
 def advance(m, T, dt_max, dt=0.05):
     """Adaptive steps over [t, t + T] (the run loop's rule); returns (dx, steps, iters)."""
+    policy = TimeStep(None, dt, dt_max, CFL, MAX_DISP, GROWTH)
     t_end = m.t + T
     x0 = m.pos[0, 0]
     n = iters = 0
     while m.t < t_end - 1e-9:
-        dt = min(dt_max, GROWTH * dt, m.max_dt(CFL, MAX_DISP), t_end - m.t)
-        info = m.step(dt)
+        h, dt = policy.choose(dt, m, m.t, t_end)
+        info = m.step(h)
         n += 1
         iters += info.solver_iters
     return m.pos[0, 0] - x0, n, iters / max(n, 1)

@@ -6,6 +6,7 @@ import pytest
 from fpd_fv.config import Case
 from fpd_fv.methods import get_method
 from fpd_fv.simulation import initial_state, interactions_for
+from fpd_fv.timestep import TimeStep
 
 
 def _model(projection, L=64, phi=0.5):
@@ -18,11 +19,12 @@ def _model(projection, L=64, phi=0.5):
 
 def _advance(m, T, dt_max, dt=1.0):
     """The run loop's adaptive rule (growth 1.1, cfl 0.5, max_disp 0.1) over [t, t + T]."""
+    policy = TimeStep(None, dt, dt_max, 0.5, 0.1, 1.1)
     t_end = m.t + T
     x0 = m.pos[0, 0]
     while m.t < t_end - 1e-9:
-        dt = min(dt_max, 1.1 * dt, m.max_dt(0.5, 0.1), t_end - m.t)
-        m.step(dt)
+        h, dt = policy.choose(dt, m, m.t, t_end)
+        m.step(h)
     return m.pos[0, 0] - x0
 
 
