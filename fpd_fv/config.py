@@ -75,8 +75,11 @@ PROJECTIONS = ("rotational", "standard")
 #: The published explicit FPD step (SPEC §3) and its fraction of the diffusion limit.
 EXPLICIT_DT = 0.004
 EXPLICIT_DT_SAFETY = 0.8
-#: default [run] dt_max of FPD with host particles (phi > 0); 4.0 for the lone probe
-DENSE_FPD_DT_MAX = 1.0
+#: default [run] dt_max of FPD with host particles (phi > 0); 4.0 for the lone probe.
+#: With the rotational pressure correction and FFT-preconditioned CG, dt_max = 16 moves
+#: the probe within 0.1 % of dt = 0.25 on correlated windows of dense suspensions
+#: (scripts/dt_accuracy.py; docs/performance.md); the standard correction needed 1.
+DENSE_FPD_DT_MAX = 16.0
 
 
 # --------------------------------------------------------------------------- sections
@@ -572,10 +575,8 @@ def _build(d: Mapping[str, Any], case_dir: Path | None, source: str) -> Case:
                        f"2*({_num(a_probe)} + 4*{_num(fluid['xi'])}) = {_num(need)} "
                        f"so that the probe and its interface fit in the box")
     if (method == "fpd" and sysv["phi"] > 0 and "dt_max" not in (d.get("run") or {})):
-        # with host particles the default step is smaller: at L = 64, phi = 0.5 the
-        # steady C_D was 153 +- 6.5 with dt_max = 4 and 192 +- 15 with dt_max = 1, and
-        # over the start-up at L = 128 dt_max = 4 was 5.7 % off the explicit scheme,
-        # dt_max = 1 0.6 % (the lone probe is accurate at 4: 0.29 % off explicit)
+        # with host particles the time step is set by the accuracy of the probe's
+        # motion, not by a steady state (see DENSE_FPD_DT_MAX)
         run["dt_max"] = DENSE_FPD_DT_MAX
     if run["dt_init"] > run["dt_max"]:
         raise chk.fail(f"[run] dt_init = {_show(run['dt_init'])}: ",

@@ -37,7 +37,8 @@ standard form is off by 0.20 %, 1.0 %, 3.5 % at dt = 4, 8, 16, the rotational fo
 by 0.024 %, 0.076 %, 0.21 % (docs/performance.md).
 
 At a steady state E^n = E^{n-1}, dv^{n-1} = 0 and r = 0, so dv = 0, phi = 0 and
-div v* = 0 whatever dt, the correction or the solver tolerance: the steady solution carries no splitting or
+div v* = 0 whatever dt, the correction or the solver tolerance: the steady solution
+carries no splitting or
 iteration error.  Total momentum: every term of r sums to zero over the lattice
 (given sum f = 0), so sum v stays zero to round-off.
 """
@@ -57,22 +58,24 @@ PROJECTIONS = {"standard": 0.0, "rotational": 1.0}
 
 
 @njit(cache=True)
-def _residual(nx, ny, fx, fy, dx, dy, gx, gy, rho, c1, c2, ex, ey, c3, dprev, out):
+def _residual(adv_x, adv_y, fx, fy, sdx, sdy, gpx, gpy, rho, c1, c2, ex, ey, c3, dprev, out):
     """out = c1 E^n - c2 E^{n-1} + D v - grad p + c3 dv^{n-1}, flattened [x-faces, y-faces].
 
-    E^n = -rho n + f is formed here and stored into (ex, ey) for the next step, after
-    its old content (E^{n-1}) has been used.
+    All inputs are face fields (``*_x``/``x`` on x-faces, ``*_y``/``y`` on y-faces):
+    advection div(v v), force density f, stress divergence D v (sd), grad p (gp).
+    E^n = -rho div(v v) + f is formed here and stored into (ex, ey) for the next step,
+    after its old content (E^{n-1}) has been used.
     """
-    L = nx.shape[0]
+    L = adv_x.shape[0]
     n = L * L
     for i in range(L):
         for j in range(L):
             k = i * L + j
-            e = -rho * nx[i, j] + fx[i, j]
-            out[k] = c1 * e - c2 * ex[i, j] + dx[i, j] - gx[i, j] + c3 * dprev[k]
+            e = -rho * adv_x[i, j] + fx[i, j]
+            out[k] = c1 * e - c2 * ex[i, j] + sdx[i, j] - gpx[i, j] + c3 * dprev[k]
             ex[i, j] = e
-            e = -rho * ny[i, j] + fy[i, j]
-            out[n + k] = c1 * e - c2 * ey[i, j] + dy[i, j] - gy[i, j] + c3 * dprev[n + k]
+            e = -rho * adv_y[i, j] + fy[i, j]
+            out[n + k] = c1 * e - c2 * ey[i, j] + sdy[i, j] - gpy[i, j] + c3 * dprev[n + k]
             ey[i, j] = e
 
 
@@ -120,12 +123,14 @@ class Fluid:
         self.rotational = float(rotational)
         shape = (L, L)
         self.u, self.v, self.p = np.zeros(shape), np.zeros(shape), np.zeros(shape)
-        self.nx, self.ny = np.zeros(shape), np.zeros(shape)
-        self.dx, self.dy = np.zeros(shape), np.zeros(shape)  # D[eta] v: the stress that acted
-        self.gx, self.gy = np.zeros(shape), np.zeros(shape)  # grad p^{n+1}
+        # every face field is named by what it holds; *_x on x-faces, *_y on y-faces
+        self.adv_x, self.adv_y = np.zeros(shape), np.zeros(shape)  # div(v v)
+        # D[eta] v: the stress divergence that acted in the step
+        self.stress_div_x, self.stress_div_y = np.zeros(shape), np.zeros(shape)
+        self.grad_p_x, self.grad_p_y = np.zeros(shape), np.zeros(shape)  # grad p^{n+1}
         self.r = np.zeros(2 * L * L)
-        # SBDF2 history: E^{n-1}, v^n (to form dv^{n-1}), dv^{n-1}, dt_{n-1}
-        self.ex, self.ey = np.zeros(shape), np.zeros(shape)
+        # SBDF2 history: E^{n-1} (faces), v^n (to form dv^{n-1}), dv^{n-1}, dt_{n-1}
+        self.explicit_prev_x, self.explicit_prev_y = np.zeros(shape), np.zeros(shape)
         self.uold, self.vold = np.zeros(shape), np.zeros(shape)
         self.dprev = np.zeros(2 * L * L)
         self.dt_prev = None
@@ -134,19 +139,22 @@ class Fluid:
         self.last_iters = 0
         self.last_kind = scheme
 
-    _ARRAYS = ("u", "v", "p", "ex", "ey", "uold", "vold", "dprev")
+    #: attribute -> checkpoint key (the keys predate the attribute names and stay, so
+    #: that checkpoints written by earlier versions resume)
+    _ARRAYS = {"u": "u", "v": "v", "p": "p", "explicit_prev_x": "ex",
+               "explicit_prev_y": "ey", "uold": "uold", "vold": "vold", "dprev": "dprev"}
 
     def state_dict(self):
         """Fields, pressure and the SBDF2 history (plus the solver's warm starts)."""
-        d = {f"fluid.{k}": getattr(self, k) for k in self._ARRAYS}
+        d = {f"fluid.{key}": getattr(self, attr) for attr, key in self._ARRAYS.items()}
         if self.dt_prev is not None:
             d["fluid.dt_prev"] = self.dt_prev
         d.update({f"solver.{k}": v for k, v in self.solver.state_dict().items()})
         return d
 
     def load_state_dict(self, d):
-        for k in self._ARRAYS:
-            getattr(self, k)[...] = d[f"fluid.{k}"]
+        for attr, key in self._ARRAYS.items():
+            getattr(self, attr)[...] = d[f"fluid.{key}"]
         self.dt_prev = float(d["fluid.dt_prev"]) if "fluid.dt_prev" in d else None
         self.solver.load_state_dict({k[7:]: v for k, v in d.items() if k.startswith("solver.")})
 
@@ -160,15 +168,16 @@ class Fluid:
     def step(self, dt, eta_c, eta_n, fx, fy, eta_p=None):
         """Advance (u, v, p) by dt under force density (fx, fy) and viscosity eta.
 
-        After the call ``self.dx, self.dy`` hold the stress divergence that acted in
+        After the call ``self.stress_div_x, self.stress_div_y`` hold the stress divergence
+        that acted in
         the step (at v* for the implicit scheme, v^n for the explicit one) and
-        ``self.gx, self.gy`` the gradient of p^{n+1}.
+        ``self.grad_p_x, self.grad_p_y`` the gradient of p^{n+1}.
         """
         u, v, rho = self.u, self.v, self.rho
         if self.advect:
-            advection_faces_to_faces(u, v, self.nx, self.ny)
-        stress_div_faces_to_faces(u, v, eta_c, eta_n, self.dx, self.dy)
-        grad_center_to_faces(self.p, self.gx, self.gy)
+            advection_faces_to_faces(u, v, self.adv_x, self.adv_y)
+        stress_div_faces_to_faces(u, v, eta_c, eta_n, self.stress_div_x, self.stress_div_y)
+        grad_center_to_faces(self.p, self.grad_p_x, self.grad_p_y)
         if self.scheme == "implicit" and self.dt_prev is None:
             self.uold[:] = u
             self.vold[:] = v
@@ -178,14 +187,15 @@ class Fluid:
             c1, c2, c3 = 1 + w, w, a2 * rho / dt
         else:
             a0, c1, c2, c3 = 1.0, 1.0, 0.0, 0.0
-        _residual(self.nx, self.ny, fx, fy, self.dx, self.dy, self.gx, self.gy, rho,
-                  c1, c2, self.ex, self.ey, c3, self.dprev, self.r)
+        _residual(self.adv_x, self.adv_y, fx, fy, self.stress_div_x, self.stress_div_y,
+                  self.grad_p_x, self.grad_p_y, rho,
+                  c1, c2, self.explicit_prev_x, self.explicit_prev_y, c3, self.dprev, self.r)
         dt_eff = dt / a0  # the step "seen" by the implicit operator and the projection
         if self.scheme == "implicit":
             ep = float(eta_p) if eta_p is not None else float(max(eta_c.max(), eta_n.max()))
             dvel = self.solver.solve(eta_c, eta_n, rho, dt_eff, ep, self.r)
             _add_increment(u, v, dvel, 1.0)
-            stress_div_faces_to_faces(u, v, eta_c, eta_n, self.dx, self.dy)
+            stress_div_faces_to_faces(u, v, eta_c, eta_n, self.stress_div_x, self.stress_div_y)
             self.last_iters, self.last_kind = self.solver.last_iters, self.solver.last_kind
         else:
             _add_increment(u, v, self.r, dt / rho)
@@ -195,7 +205,7 @@ class Fluid:
         if self.rotational and self.scheme == "implicit":
             # rotational pressure correction: p^{n+1} = p^n + phi - chi eta div v*
             self.p -= self.rotational * eta_c * self.proj.div
-        grad_center_to_faces(self.p, self.gx, self.gy)
+        grad_center_to_faces(self.p, self.grad_p_x, self.grad_p_y)
         if self.scheme == "implicit":
             _store_increment(u, v, self.uold, self.vold, self.dprev)
             self.dt_prev = dt

@@ -252,7 +252,8 @@ def pcg_jacobi(eta_c, eta_n, alpha, b, x, rtol, maxiter, r, z, p, q, dinv, part)
 def _spectral_apply(ru, rv, dx, dy, inv_a, c, out_u, out_v):
     """In Fourier space: z = (r - eta0 c conj(d) (d . r)) / a, component-wise over k.
 
-    ``dx, dy`` are the symbols of the face-to-centre divergence, ``inv_a`` = 1/(alpha +
+    ``dx, dy`` are the symbols d of the face-to-centre divergence (not spacings),
+    ``inv_a`` = 1/(alpha +
     eta0 |d|^2) (the transverse eigenvalue) and ``c`` = eta0 / (alpha + 2 eta0 |d|^2)
     (the longitudinal part): the exact inverse of ``alpha - D[eta0]``.
     """
@@ -285,11 +286,12 @@ class SpectralPreconditioner:
         self.workers = workers
         tx = 2.0 * np.pi * np.arange(L) / L
         ty = 2.0 * np.pi * np.arange(L // 2 + 1) / L
-        self.dx = np.ascontiguousarray(np.broadcast_to((np.exp(1j * tx) - 1.0)[:, None],
-                                                       (L, L // 2 + 1)))
-        self.dy = np.ascontiguousarray(np.broadcast_to((np.exp(1j * ty) - 1.0)[None, :],
-                                                       (L, L // 2 + 1)))
-        self.d2 = (np.abs(self.dx) ** 2 + np.abs(self.dy) ** 2)
+        shape = (L, L // 2 + 1)
+        self.div_symbol_x = np.ascontiguousarray(
+            np.broadcast_to((np.exp(1j * tx) - 1.0)[:, None], shape))
+        self.div_symbol_y = np.ascontiguousarray(
+            np.broadcast_to((np.exp(1j * ty) - 1.0)[None, :], shape))
+        self.d2 = (np.abs(self.div_symbol_x) ** 2 + np.abs(self.div_symbol_y) ** 2)
         self._key = None
         self._zh = np.empty((2, L, L // 2 + 1), complex)
 
@@ -307,8 +309,8 @@ class SpectralPreconditioner:
 
         L = self.L
         rh = sfft.rfft2(r.reshape(2, L, L), workers=self.workers)
-        _spectral_apply(rh[0], rh[1], self.dx, self.dy, self.inv_a, self.c, self._zh[0],
-                        self._zh[1])
+        _spectral_apply(rh[0], rh[1], self.div_symbol_x, self.div_symbol_y, self.inv_a,
+                        self.c, self._zh[0], self._zh[1])
         out.reshape(2, L, L)[...] = sfft.irfft2(self._zh, s=(L, L), workers=self.workers)
         return out
 

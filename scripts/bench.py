@@ -5,8 +5,9 @@ Figures, each a ratio measured side by side in this one process (absolute times 
 shared machine are noisy), each a median over repeats with its spread [min, max]:
 
 1. FPD time to answer at L = 128, Phi = 0.5, F = 0.5: simulated time per wall second
-   of the default scheme (SBDF2, adaptive dt), of the same with dt_max = 1, and of the
-   explicit published scheme (dt = 0.004), all through the real run loop with its
+   of the default scheme (SBDF2, rotational correction, adaptive dt to dt_max = 16), of
+   the previous default (standard correction, dt_max = 1), and of the explicit
+   published scheme (dt = 0.004), all through the real run loop with its
    output, from the same start; first the accuracy check (C_D with 8-block errors and
    the probe trajectory over the same simulated time: 20 with ``--quick``, 600 by
    default, ``--t-answer``), then interleaved repeats of all three from the developed
@@ -25,8 +26,13 @@ shared machine are noisy), each a median over repeats with its spread [min, max]
 5. Threads: a dense FPD step (Phi = 0.6) at L = 64, 128, 256 (and 512) with 1 and 2
    Numba threads, interleaved from the same start, per threading layer (OpenMP at
    libgomp's default bounded spin, OpenMP PASSIVE, OpenMP ACTIVE, Numba's workqueue),
-   each in a fresh process: the speedup, the CPU an idle pool burns, and whether both
-   thread counts give the same bits.
+   each in a fresh process, at the default dense dt: the speedup, the CPU an idle pool
+   burns, and whether both thread counts give the same bits; "omp-default+load" is the
+   default layer beside a competing process that keeps one core busy.
+6. Dense FPD throughput (Phi = 0.65, F = 0.5) at L = 64, 128, 256 (quick: 64, 128):
+   the current default against the previous one (standard correction, Jacobi-CG,
+   dt_max = 1), side by side from the same developed state, and the one-core cost of
+   1e6 simulated time units of each (scripts/bench_dense.py).
 
 Figures 1-4 run on one Numba thread (``--threads``), like the one-worker FFT unit and
 serial LAMMPS they are measured against.
@@ -34,7 +40,7 @@ serial LAMMPS they are measured against.
 Run (about 5 minutes with ``--quick``; the full run about 25 minutes, most of it
 figure 1's explicit run):
 
-    python scripts/bench.py [--quick] [--json bench.json] [--only 1,2,3,4,5]
+    python scripts/bench.py [--quick] [--json bench.json] [--only 1,2,3,4,5,6]
 
 Times through the run loop's own hooks (``Runner(timers=..., on_loop_start=...)``,
 :class:`fpd_fv.timing.Timers`); reuses scripts/bench_particles.py (the RD benchmark and
@@ -100,17 +106,20 @@ def probe_series(outdir):
         return ds["t"].values.astype(float), ds["x"].values.astype(float), ds["vx"].values
 
 
-def fpd_case(L, phi, scheme="implicit", t_end=1.0, F=0.5, **run):
-    return Case.from_dict({"method": {"name": "fpd", "scheme": scheme},
-                           "system": {"L": L, "phi": phi, "seed": 1}, "drive": {"F": F},
-                           "run": {"t_end": t_end, **run}})
+def fpd_case(L, phi, scheme="implicit", t_end=1.0, F=0.5, projection=None, **run):
+    d = {"method": {"name": "fpd", "scheme": scheme},
+         "system": {"L": L, "phi": phi, "seed": 1}, "drive": {"F": F},
+         "run": {"t_end": t_end, **run}}
+    if projection is not None:
+        d["solver"] = {"projection": projection}
+    return Case.from_dict(d)
 
 
-# figure 1 runs: the default scheme as shipped (with hosts: dt_max = 1, the largest
-# step that kept C_D within 2 % of the explicit scheme in the start-up transient at
-# Phi = 0.5), the same with the lone-probe dt_max = 4 (-5.7 % at t_sim = 100), and the
-# explicit published scheme
-FIG1_RUNS = (("implicit", "implicit", {}), ("implicit_dtmax4", "implicit", {"dt_max": 4.0}),
+# figure 1 runs: the default scheme as shipped (with hosts: rotational correction,
+# automatic solver, dt_max = 16), the previous default (standard correction, dt_max =
+# 1) and the explicit published scheme
+FIG1_RUNS = (("implicit", "implicit", {}), ("implicit_dtmax1_std", "implicit",
+                                            {"dt_max": 1.0, "projection": "standard"}),
              ("explicit", "explicit", {}))
 
 
@@ -489,6 +498,8 @@ def fig4(Ls, phi, workdir):
 #: a bounded spin, then sleep), OpenMP with idle threads sleeping at once (PASSIVE)
 #: or spinning for ever (ACTIVE), and Numba's built-in workqueue
 LAYERS = (("omp-default", {"NUMBA_THREADING_LAYER": "omp"}),
+          # the default layer beside a competing process that keeps one core busy
+          ("omp-default+load", {"NUMBA_THREADING_LAYER": "omp"}),
           ("omp-passive", {"NUMBA_THREADING_LAYER": "omp", "OMP_WAIT_POLICY": "PASSIVE"}),
           ("omp-active", {"NUMBA_THREADING_LAYER": "omp", "OMP_WAIT_POLICY": "ACTIVE"}),
           ("workqueue", {"NUMBA_THREADING_LAYER": "workqueue"}))
@@ -508,10 +519,13 @@ def threads_worker(L, phi, steps, repeats):
     case = fpd_case(L, phi)
     pos, radius, _ = initial_state(case)
     runs = {n: FPD(case, pos.copy(), radius, interactions_for(case, radius)) for n in (1, 2)}
-    for n, m in runs.items():  # compile, and leave the overlapping start behind
+    dt = case.run.dt_max  # the dense default
+    for n, m in runs.items():  # compile, leave the overlapping start behind, ramp dt
         numba.set_num_threads(n)
-        for _ in range(20):
-            m.step(1.0)
+        h = 0.05
+        for _ in range(80):
+            h = min(dt, 1.1 * h)
+            m.step(h)
     ms = {1: [], 2: []}
     split = {n: {"solve": [], "profile": []} for n in (1, 2)}
     for _ in range(repeats):
@@ -523,7 +537,7 @@ def threads_worker(L, phi, steps, repeats):
             m.prof.update = bench_fluid.Timed(tab, "profile", update)
             t = time.perf_counter()
             for _ in range(steps):
-                m.step(1.0)
+                m.step(dt)
             ms[n].append(1e3 * (time.perf_counter() - t) / steps)
             m.solver.solve, m.prof.update = solve, update
             for k in split[n]:
@@ -536,7 +550,7 @@ def threads_worker(L, phi, steps, repeats):
                ((runs[1].pos, runs[2].pos), (runs[1].fluid.u, runs[2].fluid.u),
                 (runs[1].fluid.p, runs[2].fluid.p)))
     speedup = [a / b for a, b in zip(ms[1], ms[2])]
-    return {"L": L, "N": int(runs[1].N), "layer": numba.threading_layer(),
+    return {"L": L, "N": int(runs[1].N), "layer": numba.threading_layer(), "dt": dt,
             "ms_1": spread(ms[1]), "ms_2": spread(ms[2]), "speedup": spread(speedup),
             "split_ms": {n: {k: spread(v) for k, v in split[n].items()} for n in (1, 2)},
             "cg_iters": runs[1].solver.total_iters / max(runs[1].solver.n_solves, 1),
@@ -555,7 +569,15 @@ def fig5(Ls, phi, steps, repeats):
             e.update(env)
             cmd = [sys.executable, __file__, "--threads-worker", str(L), "--phi", str(phi),
                    "--steps", str(steps), "--repeats", str(repeats)]
-            p = subprocess.run(cmd, capture_output=True, text=True, env=e)
+            hog = None
+            if name.endswith("+load"):  # one busy process: the machine's other core
+                hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+            try:
+                p = subprocess.run(cmd, capture_output=True, text=True, env=e)
+            finally:
+                if hog is not None:
+                    hog.kill()
+                    hog.wait()
             if p.returncode != 0:
                 rows.append({"layer_setting": name, "L": L,
                              "error": (p.stderr.strip().splitlines() or ["?"])[-1]})
@@ -568,6 +590,23 @@ def fig5(Ls, phi, steps, repeats):
                   f"{fmt(x['ms_2'])} ms, speedup {fmt(x['speedup'])}, idle CPU "
                   f"{x['idle_cpu_s_per_s']:.2f} s/s, same bits {x['bit_identical']}",
                   flush=True)
+    return rows
+
+
+# -- figure 6 ----------------------------------------------------------------------
+def fig6(Ls, repeats, seconds):
+    """Dense FPD (phi = 0.65): the current default against the previous one, side by
+    side from the same developed state (scripts/bench_dense.py)."""
+    import bench_dense
+
+    rows = []
+    for L in Ls:
+        rows.append(bench_dense.bench(L, 0.65, 2000.0, repeats, seconds))
+        x = rows[-1]
+        print(f"  fig 6 L = {L}: old {x['old']['sim_per_wall']:.3g}, new "
+              f"{x['new']['sim_per_wall']:.3g} sim t / wall s, new/old "
+              f"{x['ratio']['median']:.1f} [{x['ratio']['min']:.1f}, {x['ratio']['max']:.1f}]",
+              flush=True)
     return rows
 
 
@@ -629,6 +668,17 @@ def print_report(R):
             print(f"{x['layer_setting']:>12} {x['L']:>5} {fmt(x['ms_1']):>22} "
                   f"{fmt(x['ms_2']):>22} {fmt(x['speedup']):>20} "
                   f"{x['idle_cpu_s_per_s']:>9.2f} {str(x['bit_identical']):>9}")
+    if "fig6" in R:
+        print("\nFigure 6: dense FPD (phi = 0.65, F = 0.5), previous default (standard "
+              "correction, Jacobi-CG, dt_max = 1) against the current one, one core")
+        print("| L | N | old sim t/s | new sim t/s | new/old | old core-h per 1e6 tau "
+              "| new core-h per 1e6 tau |")
+        print("|---|---|---|---|---|---|---|")
+        for x in R["fig6"]:
+            o, n, q = x["old"], x["new"], x["ratio"]
+            print(f"| {x['L']} | {x['N']} | {o['sim_per_wall']:.3g} | {n['sim_per_wall']:.3g} "
+                  f"| {q['median']:.1f} [{q['min']:.1f}, {q['max']:.1f}] | "
+                  f"{o['core_hours_1e6']:.2f} | {n['core_hours_1e6']:.2f} |")
     if "fig4" in R:
         print("\n4. Peak RSS of an FPD run (fresh process, Phi = 0.6)")
         for x in R["fig4"]:
@@ -640,7 +690,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="shorter runs, fewer repeats")
     ap.add_argument("--json", default="bench.json", help="results file (default bench.json)")
-    ap.add_argument("--only", default="1,2,3,4,5", help="figures to run, e.g. 1,3")
+    ap.add_argument("--only", default="1,2,3,4,5,6", help="figures to run, e.g. 1,3")
     ap.add_argument("--repeats", type=int, default=None, help="repeats per figure (3 / 5)")
     ap.add_argument("--t-answer", type=float, default=None,
                     help="simulated time of figure 1 (quick 20, full 600)")
@@ -691,6 +741,10 @@ def main(argv=None):
             R["fig3"] = f3
     if 4 in only:
         R["fig4"] = fig4([512, 1024], 0.6, work)
+    if 6 in only:
+        with single_threaded_blas():
+            R["fig6"] = fig6([64, 128] if a.quick else [64, 128, 256], reps,
+                             1.0 if a.quick else 3.0)
     if 5 in only:
         R["fig5"] = fig5([64, 128, 256] + ([] if a.quick else [512]), 0.6,
                          5 if a.quick else 10, reps)

@@ -136,7 +136,8 @@ def main(argv=None):
                         if not exists:
                             w.writeheader()
                         w.writerows(new)
-    print("| L | Φ | N | setting | dt_max | probe dx | error vs dt=0.25 | steps | CG its | sim t / wall s |")
+    print("| L | Φ | N | setting | dt_max | probe dx | error vs dt=0.25 | steps | CG its "
+          "| sim t / wall s |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['L']} | {r['phi']} | {r['N']} | {r['setting']} | {r['dt_max']:g} | "

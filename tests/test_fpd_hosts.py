@@ -62,12 +62,17 @@ def _dense_start_up(dt_max, T=300.0):
 
 def test_dense_fpd_converges_in_dt_and_the_default_is_accurate():
     # the start-up of a dense suspension (collisions, relaxing overlaps) against a run
-    # at dt_max = 0.25: measured probe errors 2.8e-3 (0.5) and 9.4e-3 (1.0), order ~1.7,
-    # and 0.046 at dt_max = 4 (4.6 % of the travel: why dense FPD defaults to 1)
+    # at dt_max = 0.25, rotational correction: measured max position errors 3.6e-3
+    # (dt_max = 1), 1.1e-2 (4; the standard correction gave 4.6e-2) and 3.4e-2 at the
+    # default 16 (2.6 % of the probe's travel of 1.29: the growing dt reaches 16 at
+    # t ~ 150, while the start-up is still fast).  The start-up lies inside the
+    # discarded transient; the steady motion is accurate to 0.1 % at the default
+    # (tests/test_fpd_dt.py, scripts/dt_accuracy.py).
     ref, travel = _dense_start_up(0.25)
     assert travel > 0.5
-    e = {d: np.abs(_dense_start_up(d)[0] - ref).max() for d in (0.5, 1.0)}
+    e = {d: np.abs(_dense_start_up(d)[0] - ref).max() for d in (0.5, 1.0, 16.0)}
     assert e[1.0] / e[0.5] > 2.5  # converging at about second order
     default = Case.from_dict({"method": "fpd", "system": {"phi": 0.5}}).run.dt_max
-    assert default == 1.0
+    assert default == 16.0
     assert e[1.0] < 0.02 * travel
+    assert e[16.0] < 0.03 * travel

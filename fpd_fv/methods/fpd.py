@@ -182,8 +182,8 @@ class FPD(Method):
         # 2.-4. fluid step with eta at R^n
         fl.step(dt, prof.eta_c, prof.eta_n, self._fx, self._fy, self.eta_p)
         k0x, k0y, o0 = prof.phix[0], prof.phiy[0], prof.origin[0]
-        fluid_x = _patch_dot(k0x, o0, fl.dx) - _patch_dot(k0x, o0, fl.gx)
-        fluid_y = _patch_dot(k0y, o0, fl.dy) - _patch_dot(k0y, o0, fl.gy)
+        fluid_x = _patch_dot(k0x, o0, fl.stress_div_x) - _patch_dot(k0x, o0, fl.grad_p_x)
+        fluid_y = _patch_dot(k0y, o0, fl.stress_div_y) - _patch_dot(k0y, o0, fl.grad_p_y)
         solid_x = prof.om2x[0] / prof.omx[0] * self._fpart[0, 0]
         solid_y = prof.om2y[0] / prof.omy[0] * self._fpart[0, 1]
         # 5. particles move with the new velocity averaged over their profiles
