@@ -167,6 +167,9 @@ def test_sweep_completes_on_two_workers(reference):
         assert summ["C_D"] > 0 and not summ["stuck"]
         assert summ["steps"] == 2400  # 1200 / 0.5
         assert (root / name / "case.toml").is_file()
+        # every worker runs its point on one thread, whatever the machine
+        assert "threads: 1 (Numba threading layer" in (root / name / "output" /
+                                                        "run.log").read_text()
     # kernels were compiled (or loaded) before the runs, with a marker left
     assert list((root / ".warmup").glob("*.done"))
     log = (root / "sweep.log").read_text()
