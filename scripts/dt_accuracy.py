@@ -77,7 +77,7 @@ def settings(dts):
     return out
 
 
-def window(L, phi, T, t_dev, dts, seed=1):
+def window(L, phi, T, t_dev, dts, seed=1, only=None):
     dev = model(L, phi, "rotational", "auto", seed)
     t0 = time.perf_counter()
     advance(dev, t_dev, 16.0)
@@ -86,6 +86,8 @@ def window(L, phi, T, t_dev, dts, seed=1):
     print(f"# L={L} phi={phi}: developed to t={dev.t:g} in {time.perf_counter() - t0:.0f} s",
           file=sys.stderr, flush=True)
     for name, (proj, solver, dt_max) in settings(dts).items():
+        if only is not None and name not in only and name != "ref":
+            continue
         m = model(L, phi, proj, solver, seed)
         m.load_state_dict({k: v.copy() for k, v in state.items()})
         t0 = time.perf_counter()
@@ -119,6 +121,8 @@ def main(argv=None):
     ap.add_argument("--t-dev", type=float, default=5000.0, help="development time")
     ap.add_argument("--dts", type=float, nargs="+", default=[4.0, 8.0, 16.0, 32.0])
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--settings", nargs="+", default=None,
+                    help="run only these settings (the reference always), e.g. old rot-16")
     ap.add_argument("--out", type=Path, default=None, help="CSV file (appended to)")
     a = ap.parse_args(argv)
     set_threads(1)
@@ -127,7 +131,7 @@ def main(argv=None):
         for L in a.L:
             T = a.T or {64: 4000.0, 128: 3000.0}.get(L, 2000.0)
             for phi in a.phi:
-                new = window(L, phi, T, a.t_dev, a.dts, a.seed)
+                new = window(L, phi, T, a.t_dev, a.dts, a.seed, a.settings)
                 rows += new
                 if a.out is not None:
                     exists = a.out.exists()
