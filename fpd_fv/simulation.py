@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, checkpoint
-from .analysis.drag import drag_coefficient
+from .analysis.drag import probe_summary
 from .errors import BlowUp, CaseError, CheckpointError, Interrupted, OutputFailure, RunBusy
 from .files import RunLock
 from .friction import DragTable
@@ -455,11 +455,13 @@ class Runner:
         import xarray as xr
 
         case, m, r, loop = self.case, self.m, self.case.run, self.loop
+        keys = ("t", "dt", "x", "fluid_fx", "fluid_fy", "solid_fx", "solid_fy")
         with xr.open_dataset(self.outdir / "probe.nc") as ds:
-            arr = {k: ds[k].values for k in ("dt", "x", "fluid_fx", "solid_fx")}
-            arr["t"] = ds["t"].values
-        drag = drag_coefficient(arr["t"], arr["x"], m.F_eff, transient=r.transient,
-                                a_probe=case.a_probe, stuck_travel=r.stuck_travel)
+            arr = {k: ds[k].values for k in keys if k in ds.variables}
+        # one rule for C_D, its error, stuck and converged (analysis.drag), shared
+        # with analyze, collect and fit
+        drag, entries = probe_summary(arr, m.F_eff, case.a_probe, case.system.L,
+                                      transient=r.transient, stuck_travel=r.stuck_travel)
         ok = drag.C_D is not None
         summary = {
             "method": case.method, "scheme": case.scheme, "version": __version__,
@@ -468,18 +470,15 @@ class Runner:
             "F": case.drive.F, "F_eff": m.F_eff, "a_probe": case.a_probe,
             "Omega_probe": m.Omega0, "Omega2_probe": m.Omega0p,
             "steps": m.nstep, "t_end": m.t, "dt_min": loop["dt_min"], "dt_max": loop["dt_max"],
-            "C_D": drag.C_D, "C_D_err": drag.C_D_err,
+            **entries,
             "C_D_hydro": case.drive.F / drag.V_mean if ok else None,
             "C_D_hydro_err": drag.C_D_err * m.Omega0 / m.Omega0p if ok else None,
-            "V_mean": drag.V_mean, "V_err": drag.V_err, "t_average_start": drag.t_start,
-            "steady_drift": drag.drift, "probe_travel": drag.travel / case.system.L,
-            "stuck": drag.stuck,
-            "fluid_force_x_mean": _window_mean(arr, "fluid_fx", drag.t_start) / m.F_eff,
-            "solid_force_x_mean": _window_mean(arr, "solid_fx", drag.t_start) / m.F_eff,
             "solver_steps": self.kinds, "wall_seconds": loop["wall"],
             "threads": threads_info()["threads"],
         }
         summary.update(m.summary_entries(drag.C_D, self.kinds))
+        C1 = summary.get("C_D1")
+        summary["C_D_ratio_err"] = drag.C_D_err / C1 if (ok and C1) else None
         log.info("C_D = %s +- %s over t in [%.1f, %.1f], drift %.2e, wall %.1f s",
                  drag.C_D, drag.C_D_err, drag.t_start, drag.t_end, drag.drift, loop["wall"])
         return summary
@@ -489,9 +488,3 @@ def _next(scheduled, every, t):
     """The next time on the schedule ``scheduled + k * every`` that lies beyond ``t``."""
     k = math.floor((t - scheduled) / every) + 1
     return scheduled + k * every
-
-
-def _window_mean(arr, key, t0):
-    t, dt, y = arr["t"], arr["dt"], arr[key]
-    w = np.where(t > t0, dt, 0.0)
-    return float((w * y).sum() / w.sum()) if w.sum() > 0 else float("nan")

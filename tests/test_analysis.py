@@ -9,9 +9,11 @@ import pytest
 import xarray as xr
 
 from fpd_fv.analysis import blocking, mser, power_spectrum, steady_drag, uniform_velocity
+from fpd_fv.analysis.drag import probe_forces, probe_summary
 from fpd_fv.analysis.forces import pair_forces
-from fpd_fv.analysis.maps import coarsen, density_maps, displacement_correlation
-from fpd_fv.analysis.stats import ar1_standard_error
+from fpd_fv.analysis.maps import coarsen, density_maps, displacement_correlation, gp_maps
+from fpd_fv.analysis.stats import (ar1_integrated_time, ar1_standard_error,
+                                   integrated_time)
 
 
 def _ar1_fast(n, rho, sigma, seed):
@@ -68,7 +70,7 @@ def test_blocking_error_of_ar1_matches_analytic():
     assert np.std(y) / math.sqrt(n) < 0.3 * ar1_standard_error(sigma, rho, n)
 
 
-def test_blocking_error_feeds_the_drag_error():
+def test_autocorrelation_error_feeds_the_drag_error():
     # V(t) = V0 + AR(1) noise on a uniform grid: C_D_err = C_D * se(V) / V
     n, rho, V0, s = 1 << 15, 0.8, 0.01, 0.001
     h = 0.5
@@ -88,8 +90,9 @@ def test_transient_removal_finds_exponential_start():
     noise = 0.02 * V0 * _ar1_fast(len(tc), 0.5, 1.0, 5)
     v = V0 * (1 - np.exp(-tc / tau)) + noise
     x = np.concatenate([[0.0], np.cumsum(v * np.diff(t))])
-    r = steady_drag(t, x, 0.44, a_probe=8.96)
+    r = steady_drag(t, x, 0.44, a_probe=8.96, transient="auto")
     assert 2 * tau < r.t_start < 15 * tau, r.t_start
+    assert r.transient == "MSER-5" and r.mser_t_start == r.t_start
     assert not r.transient_at_limit
     # the remaining bias is within the statistical error
     assert abs(r.V_mean - V0) < 3 * r.V_err + 1e-4 * V0
@@ -127,13 +130,19 @@ def test_rigid_translation_gives_G_u_one():
     steps = rng.normal(0, 0.3, (K, 2)).cumsum(axis=0) + np.array([0.2, 0.0]) * t[:, None]
     xu = p0[None, :, 0] + steps[:, None, 0]  # every particle moves with the same path
     yu = p0[None, :, 1] + steps[:, None, 1]
-    G, C, used = displacement_correlation(t, xu, yu, np.mod(xu, L), np.mod(yu, L), L,
-                                          [4.0, 20.0], nb)
+    G, Gc, C, used = displacement_correlation(t, xu, yu, np.mod(xu, L), np.mod(yu, L), L,
+                                              [4.0, 20.0], nb)
     have = C > 0
     assert have.any()
-    np.testing.assert_allclose(G[have], 1.0, rtol=1e-12)
-    assert np.all(np.isnan(G[~have]))
+    np.testing.assert_allclose(Gc[have], 1.0, rtol=1e-12)
+    assert np.all(np.isnan(Gc[~have]))
     np.testing.assert_allclose(used, [4.0, 20.0])
+    # the delta-sum is the host number density at the origins: count / (origins b^2)
+    b = L / nb
+    for il, lag in enumerate([4.0, 20.0]):
+        n_orig = int(np.sum(t + lag <= t[-1] + 1e-9))
+        np.testing.assert_allclose(G[il], C[il] / (n_orig * b * b), rtol=1e-12)
+        assert np.sum(G[il]) * b * b == pytest.approx(N - 1, rel=1e-12)
 
 
 def test_independent_hosts_give_G_u_zero_on_average():
@@ -141,8 +150,9 @@ def test_independent_hosts_give_G_u_zero_on_average():
     t, p0, rng = _trajectories(K, N, L, 2)
     steps = rng.normal(0, 0.5, (K, N, 2)).cumsum(axis=0)
     xu, yu = p0[None, :, 0] + steps[..., 0], p0[None, :, 1] + steps[..., 1]
-    G, C, _ = displacement_correlation(t, xu, yu, np.mod(xu, L), np.mod(yu, L), L, [2.0], nb)
-    assert abs(np.nanmean(G)) < 0.05
+    G, Gc, C, _ = displacement_correlation(t, xu, yu, np.mod(xu, L), np.mod(yu, L), L,
+                                           [2.0], nb)
+    assert abs(np.nanmean(Gc)) < 0.05
 
 
 def _means_file(path, L, n_samples, N, seed, n_bins):
@@ -239,11 +249,20 @@ def test_analyze_pipeline(tmp_path, method):
     assert not a["stuck"]
     assert a["C_D"] == pytest.approx(0.44 / 0.05, rel=0.02)
     assert a["C_D_ratio"] == pytest.approx(a["C_D"] / 4.0)
-    assert a["fluid_force_x_over_F_eff"] == pytest.approx(-0.4 / 0.44)
-    # every host moves with the probe: G_u = 1 where measured
+    assert a["fluid_force_x_mean"] == pytest.approx(-0.4 / 0.44)
+    assert a["fluid_force_abs_mean"] == pytest.approx(0.4 / 0.44)
+    assert a["total_force_x_mean"] == pytest.approx(-0.44 / 0.44)
+    assert a["total_force_abs_x_mean"] == pytest.approx(0.44 / 0.44)
+    # every host moves with the probe: the conditional G_u is 1 where measured, and
+    # the delta-sum G_u integrates to the N - 1 hosts
     with xr.open_dataset(out / "analysis.nc") as ds:
-        g = ds["G_u"].values
+        g = ds["G_u_conditional"].values
         assert np.isfinite(g).any() and np.allclose(g[np.isfinite(g)], 1.0)
+        b = float(ds["x_bin"][1] - ds["x_bin"][0])
+        lags = np.isfinite(ds["lag_time"].values)  # the long lag exceeds this run
+        assert lags.any()
+        np.testing.assert_allclose(
+            ds["G_u"].sum(("x_bin", "y_bin")).values[lags] * b * b, 5.0, rtol=1e-5)
         assert ("flow_u" in ds) == (method == "fpd")
     if figs:
         for name in ("velocity", "spectrum", "density", "G_p", "G_u", "flow",

@@ -2,13 +2,14 @@
 solver (no Numba).  ``open_run(case_dir)`` gives the run's datasets;
 ``analyze(case_dir)`` (``fpd_fv analyze CASE_DIR``) computes every SPEC section 5
 quantity and writes ``analysis.nc``, figures and the summary entry."""
-__all__ = ["DragResult", "SteadyDrag", "drag_coefficient", "steady_drag", "Run",
-           "open_run", "blocking", "mser", "power_spectrum", "uniform_velocity",
-           "analyze"]
+__all__ = ["DragResult", "steady_drag", "probe_summary", "probe_forces", "Run",
+           "open_run", "blocking", "integrated_time", "mser", "power_spectrum",
+           "uniform_velocity", "analyze"]
 
-from .drag import DragResult, SteadyDrag, drag_coefficient, steady_drag  # noqa: F401
+from .drag import DragResult, probe_forces, probe_summary, steady_drag  # noqa: F401
 from .io import Run, open_run  # noqa: F401
-from .stats import blocking, mser, power_spectrum, uniform_velocity  # noqa: F401
+from .stats import (blocking, integrated_time, mser, power_spectrum,  # noqa: F401
+                    uniform_velocity)
 
 
 def analyze(case_dir, **kw):

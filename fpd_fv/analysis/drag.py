@@ -1,103 +1,63 @@
-"""Drag coefficient of the probe with a block-averaging error (SPEC section 5.1).
+"""Drag coefficient of the probe, its error, stuck and converged (docs/physics.md 5.1,
+5.2, 5.8, 5.10): one rule, used by the run summary, ``analyze``, ``collect``, ``fit``
+and the figure scripts.
 
 C_D = F_eff / Vbar_px, with Vbar_px the time average of the probe's x velocity over
-the steady part of the run.  Because every step moves the probe by exactly
-``dt * V^{n+1}``, the time average of V over any interval is the displacement over
-that interval divided by its duration: the estimator below uses displacements, so it
-is exact for any (adaptive) step sequence.
+the steady window.  Because every step moves the probe by exactly ``dt * V^{n+1}``,
+the time average of V over any interval is the displacement over that interval
+divided by its duration: the estimators below use displacements, so they are exact
+for any (adaptive) step sequence.
 
-Error: the averaging window is split into ``n_blocks`` equal-time blocks; the
-standard error of the block means, propagated to C_D (first order).  ``drift`` compares
-the means of the two halves of the window, a check that the start transient is gone.
+* **Window**: the run after its first ``transient`` fraction (the case's
+  ``[run] transient``, the same cut after which the probe-frame maps are sampled);
+  ``transient="auto"`` cuts by MSER-5 instead (a diagnostic: the MSER start is always
+  reported as ``mser_t_start``).
+* **Error**: the probe velocity averaged over equal intervals of the window (no longer
+  than the mean step) has an integrated autocorrelation time tau (in samples;
+  :func:`fpd_fv.analysis.stats.integrated_time`, Sokal's window); the standard error
+  of the mean is (var tau / n)^1/2, and C_D_err = C_D V_err / Vbar (first order).
+* **Stuck**: the probe travels less than ``stuck_travel`` a_p over the window, or Vbar
+  does not exceed three standard errors (then C_D is None).
+* **Converged**: the probe travelled at least ``CONVERGED_TRAVEL`` = 2 box lengths
+  over the window; a point that did not is flagged in every table.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .stats import integrated_time, mser, uniform_velocity
+
+__all__ = ["DragResult", "steady_drag", "probe_forces", "probe_summary", "STUCK_TRAVEL",
+           "STUCK_SE", "CONVERGED_TRAVEL", "TRANSIENT", "FORCE_KEYS"]
+
+#: default of ``[run] stuck_travel``: stuck below this travel [a_p] over the window
+STUCK_TRAVEL = 0.01
+#: stuck unless Vbar > STUCK_SE standard errors
+STUCK_SE = 3.0
+#: converged: the probe travelled at least this many box lengths over the window
+CONVERGED_TRAVEL = 2.0
+#: default of ``[run] transient``: fraction of the run discarded at the start
+TRANSIENT = 0.3
+
 
 @dataclass
 class DragResult:
-    C_D: float | None
-    C_D_err: float | None
-    V_mean: float
-    V_err: float
-    t_start: float
-    t_end: float
-    travel: float
-    drift: float
-    n_blocks: int
-    stuck: bool
+    """Steady drag of one run (see the module docstring for the rules).
 
-    def as_dict(self):
-        return asdict(self)
-
-
-def block_means(t, x, t0, t1, n_blocks):
-    """Mean velocities (dx/dt) over ``n_blocks`` equal-time blocks of [t0, t1].
-
-    ``t`` (n,) increasing sample times, ``x`` (n,) positions at those times; block
-    edges snap to the nearest samples.
-    """
-    edges = np.linspace(t0, t1, n_blocks + 1)
-    idx = np.searchsorted(t, edges)
-    idx = np.clip(idx, 0, len(t) - 1)
-    idx = np.maximum.accumulate(idx)
-    dt = t[idx[1:]] - t[idx[:-1]]
-    dx = x[idx[1:]] - x[idx[:-1]]
-    ok = dt > 0
-    return dx[ok] / dt[ok]
-
-
-def drag_coefficient(t, x, F_eff, transient=0.3, n_blocks=8, a_probe=1.0,
-                     stuck_travel=0.01):
-    """Steady drag coefficient from the probe trajectory.
-
-    Parameters
-    ----------
-    t : (n,) simulation times [rho/eta_s units], starting at the drag switch-on
-    x : (n,) unwrapped probe x position [lattice units] at those times
-    F_eff : effective drag force (Omega'_0/Omega_0) F
-    transient : fraction of the run discarded at the start
-    a_probe : probe radius; the probe is *stuck* if it travels less than
-        ``stuck_travel * a_probe`` over the averaging window, or if its mean velocity
-        is not above three block standard errors (then C_D is None).
-    """
-    t = np.asarray(t, dtype=float)
-    x = np.asarray(x, dtype=float)
-    t0 = t[0] + transient * (t[-1] - t[0])
-    i0 = int(np.searchsorted(t, t0))
-    i0 = min(i0, len(t) - 2)
-    t0 = t[i0]
-    T = t[-1] - t0
-    travel = x[-1] - x[i0]
-    V = travel / T
-    b = block_means(t, x, t0, t[-1], n_blocks)
-    nb = len(b)
-    V_err = float(np.std(b, ddof=1) / np.sqrt(nb)) if nb > 1 else float("nan")
-    h = block_means(t, x, t0, t[-1], 2)
-    drift = float((h[1] - h[0]) / V) if (len(h) == 2 and V != 0) else float("nan")
-    stuck = abs(travel) < stuck_travel * a_probe or not (V > 3.0 * V_err if nb > 1 else V > 0)
-    if stuck or V <= 0:
-        C = C_err = None
-    else:
-        C = F_eff / V
-        C_err = C * V_err / V
-    return DragResult(C, C_err, float(V), V_err, float(t0), float(t[-1]), float(travel),
-                      drift, nb, bool(stuck))
-
-
-@dataclass
-class SteadyDrag:
-    """Steady drag with an automatic start-transient cut (see :func:`steady_drag`).
-
-    C_D, C_D_err: None when the probe is stuck.  V_mean, V_err: mean probe x
-    velocity over [t_start, t_end] and its blocking standard error.  dV: the rms
-    fluctuation delta V_p = <(V - V_mean)^2>^1/2 of the velocity averaged over
-    intervals of length ``h``.  transient_at_limit: MSER found no steady state within
-    the first half of the run (the estimate is unreliable).  blocking_converged:
-    the window is long against the velocity correlation time.
+    C_D, C_D_err: None when the probe is stuck.  V_mean, V_err: mean probe x velocity
+    over [t_start, t_end] and its standard error.  dV: rms fluctuation
+    <(V - V_mean)^2>^1/2 of the velocity averaged over intervals of length ``h``.
+    tau_int: integrated autocorrelation time of that velocity in samples of length h
+    (the statistical inefficiency); V_corr_time = tau_int h / 2, the correlation time
+    int_0^inf C(t)/C(0) dt; n_independent = (t_end - t_start) / (tau_int h).
+    error_reliable: the window is longer than 50 tau (otherwise V_err is a lower bound).
+    travel: probe travel over the window; converged: travel >= CONVERGED_TRAVEL L (None
+    when L is not given).  drift: relative change of the mean velocity between the
+    second and the first half of the window.  mser_t_start: where MSER-5 would cut;
+    transient_at_limit: MSER found no steady state within the first half of the run.
     """
 
     C_D: float | None
@@ -105,60 +65,138 @@ class SteadyDrag:
     V_mean: float
     V_err: float
     dV: float
+    tau_int: float
+    V_corr_time: float
+    n_independent: float
+    error_reliable: bool
     t_start: float
     t_end: float
     travel: float
+    converged: bool | None
+    drift: float
     h: float
-    transient_at_limit: bool
-    blocking_converged: bool
-    blocking_level: int
     stuck: bool
+    transient: str
+    mser_t_start: float
+    transient_at_limit: bool
 
     def as_dict(self):
         return asdict(self)
 
 
-def steady_drag(t, x, F_eff, a_probe=1.0, transient="auto", stuck_travel=0.1,
-                mser_batch=5):
-    """C_D = F_eff / V_mean over the steady part of the run (SPEC 5.1, 5.2, 5.10).
+def steady_drag(t, x, F_eff, a_probe=1.0, L=None, transient=TRANSIENT,
+                stuck_travel=STUCK_TRAVEL) -> DragResult:
+    """C_D = F_eff / V_mean over the steady window, with its error (physics.md 5.1).
 
     Parameters
     ----------
-    t, x : (n,) record times and unwrapped probe x positions (variable steps)
-    F_eff : (Omega'_0/Omega_0) F
+    t : (n,) record times [lattice units], increasing
+    x : (n,) unwrapped probe x position [lattice units] at those times
+    F_eff : effective drive (Omega'_0/Omega_0) F
     a_probe : probe radius [lattice units]
-    transient : "auto": the start is cut by MSER-5 (:func:`fpd_fv.analysis.stats.mser`)
-        on the probe velocity averaged over 2^k equal intervals of the whole run
-        (at most half of the run is cut); a number in [0, 1): that fraction of the run.
-    stuck_travel : the probe is *stuck* (no C_D is given) when it travels less than
-        ``stuck_travel * a_probe`` over the window, or when V_mean does not exceed
-        twice its standard error (no measurable motion).
-
-    The error: automated blocking (:func:`fpd_fv.analysis.stats.blocking`) of the
-    equal-interval velocities in the window, propagated to first order,
-    C_D_err = C_D V_err / V_mean.
+    L : box side [lattice units], for ``converged`` (None: not judged)
+    transient : fraction of the run discarded at the start, in [0, 1), or "auto"
+        (MSER-5 on the equal-interval velocity of the whole run, at most half cut)
+    stuck_travel : stuck below this travel [a_probe] over the window
     """
-    from .stats import blocking, mser, uniform_velocity
-
     t = np.asarray(t, dtype=np.float64)
     x = np.asarray(x, dtype=np.float64)
-    tc, V, h = uniform_velocity(t, x)
-    at_limit = False
+    if len(t) < 3:
+        raise ValueError(f"{len(t)} probe records: too few for a drag")
+    _, Vall, hall = uniform_velocity(t, x)
+    i_m, at_limit = mser(Vall, batch=5)
+    t_mser = float(t[0] + i_m * hall)
     if transient == "auto":
-        i0, at_limit = mser(V, batch=mser_batch)
-        t0 = float(t[0] + i0 * h)
+        t0, rule = t_mser, "MSER-5"
     else:
-        t0 = float(t[0] + float(transient) * (t[-1] - t[0]))
-    tcw, Vw, hw = uniform_velocity(t, x, t0, t[-1])
-    b = blocking(Vw)
-    travel = float(np.interp(t[-1], t, x) - np.interp(t0, t, x))
-    Vm = travel / (t[-1] - t0)
-    dV = float(np.sqrt(np.mean((Vw - Vm) ** 2)))
-    stuck = bool(abs(travel) < stuck_travel * a_probe or not Vm > 2.0 * b.se)
+        frac = float(transient)
+        if not 0.0 <= frac < 1.0:
+            raise ValueError(f"transient {transient!r}: a fraction in [0, 1) or 'auto'")
+        t0, rule = float(t[0] + frac * (t[-1] - t[0])), f"fraction {frac:g}"
+    t1 = float(t[-1])
+    _, Vw, h = uniform_velocity(t, x, t0, t1)
+    T = t1 - t0
+    travel = float(np.interp(t1, t, x) - np.interp(t0, t, x))
+    V = travel / T
+    ac = integrated_time(Vw)
+    V_err = float(ac.se)
+    dV = float(np.sqrt(np.mean((Vw - V) ** 2)))
+    half = 0.5 * (t0 + t1)
+    xh = float(np.interp(half, t, x))
+    v1 = (xh - np.interp(t0, t, x)) / (half - t0)
+    v2 = (np.interp(t1, t, x) - xh) / (t1 - half)
+    drift = float((v2 - v1) / V) if V != 0 else math.nan
+    stuck = bool(abs(travel) < stuck_travel * a_probe or not V > STUCK_SE * V_err)
     if stuck:
         C = C_err = None
     else:
-        C = F_eff / Vm
-        C_err = C * b.se / Vm
-    return SteadyDrag(C, C_err, float(Vm), float(b.se), dV, t0, float(t[-1]), travel, hw,
-                      bool(at_limit), b.converged, b.level, stuck)
+        C = F_eff / V
+        C_err = C * V_err / V
+    converged = None if L is None else bool(travel >= CONVERGED_TRAVEL * L)
+    tau = float(ac.tau)
+    return DragResult(C, C_err, float(V), V_err, dV, tau, 0.5 * tau * h,
+                      T / (tau * h) if tau > 0 else math.nan, bool(ac.reliable), t0, t1,
+                      travel, converged, drift, h, stuck, rule, t_mser, bool(at_limit))
+
+
+#: probe_forces' keys: signed x means and magnitudes of the fluid, solid and total force
+FORCE_KEYS = tuple(f"{part}_force_{what}" for part in ("fluid", "solid", "total")
+                   for what in ("x_mean", "abs_x_mean", "abs_mean"))
+
+
+def probe_forces(t, dt, fluid_fx, fluid_fy, solid_fx, solid_fy, t_start, F_eff) -> dict:
+    """Force decomposition on the probe over the window t > t_start (physics.md 5.8).
+
+    ``t`` (n,) record times, ``dt`` (n,) the step of each record, the forces (n,)
+    per record.  Each record weighs the time since the previous record (its step for
+    the first): exact time averages when every step is recorded.  Returns, each
+    divided by F_eff, for part in fluid, solid, total (= fluid + solid):
+    ``{part}_force_x_mean`` <F_x>, ``{part}_force_abs_x_mean`` <|F_x|> and
+    ``{part}_force_abs_mean`` <|F|>, |F| = (F_x^2 + F_y^2)^1/2 (NaN with no record in
+    the window).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    dt = np.asarray(dt, dtype=np.float64)
+    w = np.diff(t, prepend=t[0] - dt[0]) if len(t) else t
+    w = np.where(t > t_start, w, 0.0)
+    W = w.sum()
+    parts = {"fluid": (np.asarray(fluid_fx, float), np.asarray(fluid_fy, float)),
+             "solid": (np.asarray(solid_fx, float), np.asarray(solid_fy, float))}
+    parts["total"] = (parts["fluid"][0] + parts["solid"][0],
+                      parts["fluid"][1] + parts["solid"][1])
+    out = {}
+    for name, (fx, fy) in parts.items():
+        for what, y in (("x_mean", fx), ("abs_x_mean", np.abs(fx)),
+                        ("abs_mean", np.hypot(fx, fy))):
+            out[f"{name}_force_{what}"] = float((w * y).sum() / W / F_eff) if W > 0 else math.nan
+    return out
+
+
+def probe_summary(probe, F_eff, a_probe, L, transient=TRANSIENT,
+                  stuck_travel=STUCK_TRAVEL) -> tuple[DragResult, dict]:
+    """The drag entries of a run, from its probe record: ``(DragResult, entries)``.
+
+    ``probe`` maps "t", "x" and (when recorded) "dt", "fluid_fx", "fluid_fy",
+    "solid_fx", "solid_fy" to (n,) arrays (``probe.nc``).  ``entries`` holds the keys
+    the run summary, ``analyze`` and ``collect`` share: C_D, C_D_err, V_mean, V_err,
+    dV_over_V, V_corr_time, tau_int, n_independent, error_reliable, t_average_start,
+    steady_drift, probe_travel (in L), converged, stuck, transient_rule, mser_t_start,
+    transient_at_limit, and the :data:`FORCE_KEYS`.
+    """
+    d = steady_drag(probe["t"], probe["x"], F_eff, a_probe=a_probe, L=L,
+                    transient=transient, stuck_travel=stuck_travel)
+    moving = not d.stuck
+    e = {
+        "C_D": d.C_D, "C_D_err": d.C_D_err, "V_mean": d.V_mean, "V_err": d.V_err,
+        "dV_over_V": d.dV / d.V_mean if moving else None,
+        "V_corr_time": d.V_corr_time, "tau_int": d.tau_int,
+        "n_independent": d.n_independent, "error_reliable": d.error_reliable,
+        "t_average_start": d.t_start, "steady_drift": d.drift,
+        "probe_travel": d.travel / L, "converged": d.converged, "stuck": d.stuck,
+        "transient_rule": d.transient, "mser_t_start": d.mser_t_start,
+        "transient_at_limit": d.transient_at_limit,
+    }
+    if all(k in probe for k in ("dt", "fluid_fx", "fluid_fy", "solid_fx", "solid_fy")):
+        e.update(probe_forces(probe["t"], probe["dt"], probe["fluid_fx"], probe["fluid_fy"],
+                              probe["solid_fx"], probe["solid_fy"], d.t_start, F_eff))
+    return d, e

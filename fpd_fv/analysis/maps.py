@@ -7,13 +7,16 @@ with the drag along +x.  ``means.nc`` holds sums and counts
 * number density n(r) = count / (n_samples b^2) and relative density n(r)/n_0
   with n_0 = (N - 1)/L^2; area density = sum pi a_i^2 / (n_samples b^2);
 * mean flow <v/V_p>, and delta v(r) = [<|v/V_p - <v/V_p>|^2>]^1/2 (both components);
-* G_p(r) = sum sigma^0 sigma^i/|sigma^0|^2 over hosts in the bin / number of those
-  hosts: the mean of the SPEC 5.5 summand *given* a host at r, so that fully
-  correlated stresses give 1; SPEC's delta-normalised density is G_p(r) n(r);
-* G_u(r; dt) (SPEC 5.6), computed here from ``particles.nc`` with the same
-  conditional normalisation (a rigid translation of every particle gives 1 wherever
-  there are hosts).  The lag is given as a probe travel dl_p = V_p dt in units of
-  a_p and realised as the nearest record spacing.
+* G_p(r) (physics.md 5.5), the delta-sum: sum over samples and over the hosts in the
+  bin of sigma^0 sigma^i/|sigma^0|^2, divided by the bin area b^2 and the number of
+  samples with sigma^0 != 0.  A density: it is n(r) times the mean ratio of the hosts
+  found at r, and that mean ratio (the sum over the number of terms, NaN where no
+  host came) is kept separately as ``G_p_conditional``;
+* G_u(r; dt) (physics.md 5.6), computed here from ``particles.nc`` the same way: the
+  sum of u_0.u_i/|u_0|^2 over the hosts in the bin at the origin, divided by b^2 and
+  the number of origins with u_0 != 0 (a rigid translation of every particle gives
+  n(r)); the conditional mean again separately.  The lag is given as a probe travel
+  dl_p = V_p dt in units of a_p and realised as the nearest record spacing.
 """
 from __future__ import annotations
 
@@ -24,7 +27,7 @@ import xarray as xr
 
 from ..particles import minimum_image
 
-__all__ = ["minimum_image", "density_maps", "flow_maps", "gp_map", "coarsen",
+__all__ = ["minimum_image", "density_maps", "flow_maps", "gp_maps", "coarsen",
            "displacement_correlation", "dissipation_summary", "bin_index"]
 
 
@@ -85,12 +88,27 @@ def flow_maps(means: xr.Dataset, V_p: float) -> xr.Dataset | None:
     })
 
 
-def gp_map(means: xr.Dataset) -> xr.DataArray:
-    """G_p(r): conditional mean of sigma^0 sigma^i/|sigma^0|^2 (NaN where no host)."""
+def gp_maps(means: xr.Dataset) -> tuple[xr.DataArray, xr.DataArray]:
+    """(G_p, G_p_conditional) from the accumulator sums (physics.md 5.5).
+
+    G_p = gp_sum / (n_stress b^2), the delta-sum density (0 where no host came: the
+    sum there is empty); G_p_conditional = gp_sum / gp_count, the mean of
+    sigma^0 sigma^i/|sigma^0|^2 over the hosts found in the bin (NaN where none).
+    """
+    ns = int(means["n_stress"])
+    nb = means.sizes["x_bin"]
+    b = float(means.attrs.get("bin_width", float(means["x_bin"][1] - means["x_bin"][0])
+                              if nb > 1 else math.nan))
+    s = means["gp_sum"]
+    g = s / (ns * b * b) if ns > 0 else s * np.nan
     c = means["gp_count"]
-    g = (means["gp_sum"] / c.where(c > 0))
-    return g.assign_attrs(long_name="stress correlation G_p (mean over hosts in the bin "
-                          "of sigma^0_aa sigma^i_aa / (sigma^0_aa)^2)", units="1")
+    gc = s / c.where(c > 0)
+    return (g.assign_attrs(long_name="stress correlation G_p: sum over hosts in the bin of "
+                           "sigma^0_aa sigma^i_aa / (sigma^0_aa)^2 per bin area and sample",
+                           units="1"),
+            gc.assign_attrs(long_name="mean of sigma^0_aa sigma^i_aa / (sigma^0_aa)^2 over "
+                            "the hosts found in the bin (G_p / host number density)",
+                            units="1"))
 
 
 def dissipation_summary(means: xr.Dataset):
@@ -111,10 +129,12 @@ def displacement_correlation(t, xu, yu, xw, yw, L, lags, n_bins, t_start=None,
     t (K,) record times; xu, yu (K, N) unwrapped and xw, yw (K, N) wrapped
     positions (particle 0 the probe).  Origins are the records at t >= t_start; the
     end of each lag is the record nearest t_k + dt (accepted within half the median
-    record spacing).  Returns ``(G, count, used)``: G (n_lags, n_bins, n_bins) the
-    conditional mean of u_0.u_i/|u_0|^2 over hosts found in the bin at the origin
-    (NaN where none), count the number of terms, used (n_lags,) the mean realised
-    lag (NaN when the window is too short for that lag).
+    record spacing).  Returns ``(G, G_cond, count, used)``, maps (n_lags, n_bins,
+    n_bins): G the delta-sum of physics.md 5.6, sum of u_0.u_i/|u_0|^2 over the hosts
+    in the bin at the origin / (b^2 n_origins), n_origins the origins with u_0 != 0
+    (NaN for a lag without origins); G_cond the mean of u_0.u_i/|u_0|^2 over the hosts
+    found in the bin (NaN where none); count the number of those terms; used (n_lags,)
+    the mean realised lag (NaN when the window is too short for that lag).
     """
     t = np.asarray(t, dtype=np.float64)
     K = len(t)
@@ -122,8 +142,11 @@ def displacement_correlation(t, xu, yu, xw, yw, L, lags, n_bins, t_start=None,
     G = np.zeros((nl, n_bins * n_bins))
     C = np.zeros((nl, n_bins * n_bins))
     used = np.full(nl, np.nan)
+    n_orig = np.zeros(nl, dtype=np.int64)
+    b = L / n_bins
     if K < 2:
-        return G.reshape(nl, n_bins, n_bins) * np.nan, C.reshape(nl, n_bins, n_bins), used
+        nan = G.reshape(nl, n_bins, n_bins) * np.nan
+        return nan, nan.copy(), C.reshape(nl, n_bins, n_bins), used
     spacing = float(np.median(np.diff(t)))
     k0 = 0 if t_start is None else int(np.searchsorted(t, t_start))
     for il, lag in enumerate(lags):
@@ -145,6 +168,7 @@ def displacement_correlation(t, xu, yu, xw, yw, L, lags, n_bins, t_start=None,
             if not np.any(good):
                 continue
             ux, uy, n0 = ux[good], uy[good], n0[good]
+            n_orig[il] += int(good.sum())
             w = (ux[:, :1] * ux[:, 1:] + uy[:, :1] * uy[:, 1:]) / n0[:, None]
             wx = np.asarray(xw[kk], dtype=np.float64)[good]
             wy = np.asarray(yw[kk], dtype=np.float64)[good]
@@ -156,4 +180,7 @@ def displacement_correlation(t, xu, yu, xw, yw, L, lags, n_bins, t_start=None,
             C[il] += np.bincount(flat, minlength=n_bins * n_bins)
     with np.errstate(invalid="ignore", divide="ignore"):
         Gm = np.where(C > 0, G / np.where(C > 0, C, 1), np.nan)
-    return Gm.reshape(nl, n_bins, n_bins), C.reshape(nl, n_bins, n_bins), used
+    no = n_orig[:, None].astype(np.float64)
+    Gd = np.where(no > 0, G / (np.where(no > 0, no, 1.0) * b * b), np.nan)
+    shape = (nl, n_bins, n_bins)
+    return Gd.reshape(shape), Gm.reshape(shape), C.reshape(shape), used

@@ -5,11 +5,13 @@ Reads only the run's files (:func:`fpd_fv.analysis.open_run`); writes
 ``"analysis"`` entry to ``output/summary.json`` (when the run finished and wrote one;
 the run's own keys are left alone).
 
-Steady state: the start transient is cut by MSER-5 on the equal-interval probe
-velocity (:func:`fpd_fv.analysis.drag.steady_drag`); every time average below
-(velocity statistics, force decomposition, G_u origins) uses the same window.
-The probe-frame maps come from ``means.nc``, accumulated by the run from its start
-(the transient is a small part of a long run; they carry t_first/t_last).
+Steady state: the window, C_D, its error, stuck and converged are those of the run's
+own summary (:func:`fpd_fv.analysis.drag.probe_summary`, with the case's ``[run]
+transient`` and ``stuck_travel``), so ``analyze`` and ``summary.json`` give the same
+numbers; ``--transient auto`` (MSER-5) or a fraction overrides the window.  Every time
+average below (velocity statistics, force decomposition, G_u origins) uses that
+window.  The probe-frame maps come from ``means.nc``, sampled by the run after the
+same ``transient`` fraction of its t_end (they carry t_first/t_last).
 """
 from __future__ import annotations
 
@@ -26,10 +28,10 @@ import xarray as xr
 
 from .. import __version__
 from ..files import write_json_atomic
-from .drag import steady_drag
+from .drag import STUCK_TRAVEL, TRANSIENT, probe_summary
 from .io import open_run
 from .maps import (density_maps, displacement_correlation, dissipation_summary,
-                   flow_maps, gp_map)
+                   flow_maps, gp_maps)
 from .stats import power_spectrum, uniform_velocity
 
 __all__ = ["analyze", "main", "DEFAULT_LAGS"]
@@ -40,13 +42,11 @@ MAX_SERIES = 1 << 16
 LAT = "lattice units (spacing 1, time rho l^2/eta_s)"
 
 
-def _window_mean(t, dt, y, t0):
-    w = np.where(t > t0, dt, 0.0)
-    return float((w * y).sum() / w.sum()) if w.sum() > 0 else math.nan
+def analyze(case_dir, lags=DEFAULT_LAGS, transient=None, figures=True) -> dict:
+    """Analyse one run; returns the scalar results (also stored in summary.json).
 
-
-def analyze(case_dir, lags=DEFAULT_LAGS, transient="auto", figures=True) -> dict:
-    """Analyse one run; returns the scalar results (also stored in summary.json)."""
+    ``transient``: None (the case's ``[run] transient``: the run summary's window),
+    "auto" (MSER-5) or a fraction in [0, 1)."""
     run = open_run(case_dir)
     try:
         return _analyze(run, tuple(lags), transient, figures)
@@ -60,7 +60,13 @@ def _analyze(run, lags, transient, figures):
     t = p["t"].values.astype(np.float64)
     x = p["x"].values.astype(np.float64)
     L, ap, F_eff = run.L, run.a_probe, run.F_eff
-    drag = steady_drag(t, x, F_eff, a_probe=ap, transient=transient)
+    rcase = run.case.get("run") or {}
+    if transient is None:
+        transient = float(rcase.get("transient", TRANSIENT))
+    probe = {k: p[k].values for k in ("t", "x", "dt", "fluid_fx", "fluid_fy", "solid_fx",
+                                      "solid_fy") if k in p.variables}
+    drag, entries = probe_summary(probe, F_eff, ap, L, transient=transient,
+                                  stuck_travel=float(rcase.get("stuck_travel", STUCK_TRAVEL)))
     V = drag.V_mean
     moving = not drag.stuck
     tau_p = ap / V if moving else None
@@ -68,19 +74,10 @@ def _analyze(run, lags, transient, figures):
         "version": __version__,
         "a_probe": ap,
         "F_eff": F_eff,
-        "C_D": drag.C_D,
-        "C_D_err": drag.C_D_err,
-        "V_mean": V,
-        "V_err": drag.V_err,
-        "stuck": drag.stuck,
-        "t_average_start": drag.t_start,
+        **entries,
         "t_end": drag.t_end,
-        "transient_method": "MSER-5" if transient == "auto" else f"fraction {transient}",
-        "transient_at_limit": drag.transient_at_limit,
-        "blocking_converged": drag.blocking_converged,
         "probe_travel_over_L": drag.travel / L,
         "tau_p": tau_p,
-        "dV_over_V": drag.dV / V if moving else None,
     }
     C1 = run.summary.get("C_D1")
     if C1 and drag.C_D is not None:
@@ -111,12 +108,6 @@ def _analyze(run, lags, transient, figures):
         k = int(np.argmax(S[1:]) + 1) if len(S) > 1 else 0
         res["spectrum_peak_f_tau_p"] = float(f[k] * tau_p)
 
-    # force decomposition (x components, dt-weighted over the window, / F_eff)
-    if "fluid_fx" in p and "dt" in p:
-        dt = p["dt"].values
-        res["fluid_force_x_over_F_eff"] = _window_mean(t, dt, p["fluid_fx"].values, drag.t_start) / F_eff
-        res["solid_force_x_over_F_eff"] = _window_mean(t, dt, p["solid_fx"].values, drag.t_start) / F_eff
-
     # probe-frame maps
     N = int(run.attrs.get("N", run.summary.get("N", 1)))
     m = run.means
@@ -127,8 +118,9 @@ def _analyze(run, lags, transient, figures):
         dm = density_maps(m, L, N - 1)
         for name in dm.data_vars:
             data[name] = (("x_bin", "y_bin"), dm[name].values, dict(dm[name].attrs))
-        g = gp_map(m)
+        g, gc = gp_maps(m)
         data["G_p"] = (("x_bin", "y_bin"), g.values, dict(g.attrs))
+        data["G_p_conditional"] = (("x_bin", "y_bin"), gc.values, dict(gc.attrs))
         if moving:
             fm = flow_maps(m, V)
             if fm is not None:
@@ -162,7 +154,7 @@ def _analyze(run, lags, transient, figures):
             coords["y_bin"] = ("y_bin", b, {"long_name": "y of the bin centre relative to "
                                "the probe", "units": "1"})
         lag_t = [lg * ap / V for lg in lags]
-        G, C, used = displacement_correlation(
+        G, Gc, C, used = displacement_correlation(
             pt["t"].values, pt["x_unwrapped"].values, pt["y_unwrapped"].values,
             pt["x"].values, pt["y"].values, L, lag_t, nb, t_start=drag.t_start)
         coords["lag"] = ("lag", np.asarray(lags, dtype=float),
@@ -170,8 +162,11 @@ def _analyze(run, lags, transient, figures):
         data["lag_time"] = (("lag",), used, {"long_name": "realised lag (mean over "
                             "origins; NaN: run too short)", "units": "1", "comment": LAT})
         data["G_u"] = (("lag", "x_bin", "y_bin"), G, {
-            "long_name": "displacement correlation G_u (mean over hosts in the bin of "
-                         "u_0.u_i/|u_0|^2)", "units": "1"})
+            "long_name": "displacement correlation G_u: sum over hosts in the bin of "
+                         "u_0.u_i/|u_0|^2 per bin area and time origin", "units": "1"})
+        data["G_u_conditional"] = (("lag", "x_bin", "y_bin"), Gc, {
+            "long_name": "mean of u_0.u_i/|u_0|^2 over the hosts found in the bin "
+                         "(G_u / host number density at the origins)", "units": "1"})
         res["G_u_lags_travel"] = [float(u * V / ap) if np.isfinite(u) else None for u in used]
 
     # force-chain snapshot (last particle record; flow from the nearest field snapshot)
@@ -248,12 +243,13 @@ def main(argv=None) -> int:
     ap.add_argument("case_dir", metavar="CASE_DIR", help="case directory (or its output/)")
     ap.add_argument("--lags", type=float, nargs="+", default=list(DEFAULT_LAGS),
                     help="G_u lags as probe travel dl_p/a_p (default: 0.625 15.6)")
-    ap.add_argument("--transient", default="auto",
-                    help='"auto" (MSER-5) or the fraction of the run to discard')
+    ap.add_argument("--transient", default=None,
+                    help="the fraction of the run to discard (default: the case's "
+                         '[run] transient, the window of summary.json) or "auto" (MSER-5)')
     ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     args = ap.parse_args(argv)
     transient = args.transient
-    if transient != "auto":
+    if transient not in (None, "auto"):
         try:
             transient = float(transient)
             if not 0.0 <= transient < 1.0:

@@ -1,5 +1,6 @@
-"""Time-series statistics: uniform resampling, blocking errors, MSER truncation,
-power spectra (numpy/scipy only).
+"""Time-series statistics: uniform resampling, the integrated autocorrelation time and
+the error of a correlated mean, blocking errors, MSER truncation, power spectra
+(numpy/scipy only).
 
 Conventions: a velocity series comes from positions.  The run records the probe
 position after every (variable) step, and every step moves it by exactly ``dt V``,
@@ -15,8 +16,16 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["uniform_velocity", "blocking", "BlockingResult", "mser", "power_spectrum",
-           "ar1_standard_error"]
+__all__ = ["uniform_velocity", "autocorrelation", "integrated_time", "AutocorrResult",
+           "blocking", "BlockingResult", "mser", "power_spectrum", "ar1_standard_error",
+           "ar1_integrated_time"]
+
+#: Sokal's window constant: the sum of the autocorrelation stops at the first lag
+#: M >= SOKAL_C tau(M) (Sokal 1989; emcee's ``autocorr.integrated_time`` uses 5 too)
+SOKAL_C = 5.0
+#: the estimate is trusted when the series is longer than this many tau
+#: (emcee's ``tol``: the window error is then below ~ 15 %)
+RELIABLE_TAUS = 50.0
 
 
 def uniform_velocity(t, x, t0=None, t1=None, n=None):
@@ -38,6 +47,71 @@ def uniform_velocity(t, x, t0=None, t1=None, n=None):
     xe = np.interp(edges, t, x)
     h = (t1 - t0) / n
     return 0.5 * (edges[1:] + edges[:-1]), np.diff(xe) / h, h
+
+
+def autocorrelation(y):
+    """Normalised autocorrelation rho(k), k = 0 .. n-1, of the series ``y`` (n,) by FFT
+    (the biased estimator: sum_t (y_t - ybar)(y_{t+k} - ybar) / sum_t (y_t - ybar)^2,
+    rho(0) = 1; all zeros for a constant series)."""
+    y = np.asarray(y, dtype=np.float64)
+    n = len(y)
+    d = y - y.mean()
+    m = 1 << int(math.ceil(math.log2(max(2 * n, 2))))
+    f = np.fft.rfft(d, m)
+    acf = np.fft.irfft(f * np.conj(f), m)[:n]
+    if acf[0] <= 0.0:
+        return np.zeros(n)
+    return acf / acf[0]
+
+
+@dataclass
+class AutocorrResult:
+    """The mean of a correlated stationary series and its error.
+
+    ``tau``: integrated autocorrelation time in samples, tau = 1 + 2 sum_{k=1}^{M}
+    rho(k) (the statistical inefficiency: the series holds n/tau independent samples);
+    ``window`` M; ``n`` samples; ``var`` their variance; ``se`` = (var tau / n)^1/2
+    the standard error of the mean; ``reliable``: n >= RELIABLE_TAUS tau (otherwise
+    tau, hence se, is underestimated: the series is too short for its correlation)."""
+
+    mean: float
+    se: float
+    tau: float
+    window: int
+    n: int
+    var: float
+    reliable: bool
+
+    def as_dict(self):
+        return asdict(self)
+
+
+def integrated_time(y, c=SOKAL_C) -> AutocorrResult:
+    """Integrated autocorrelation time and standard error of the mean of ``y`` (n,)
+    with Sokal's automatic window (A. D. Sokal, "Monte Carlo methods in statistical
+    mechanics", Cargese lectures 1996, section 3; the estimator of emcee's
+    ``autocorr.integrated_time``).
+
+    tau(M) = 1 + 2 sum_{k=1}^{M} rho(k), with M the smallest lag such that
+    M >= c tau(M): long enough to hold the correlated part, short enough that the
+    noise of rho(k) at large k does not swamp the sum.  The relative error of tau is
+    about (2 (2M + 1) / n)^1/2.  se^2 = var(y) tau / n.  A tau below 1 (an
+    anticorrelated series) is kept: it is what the sum says.
+    """
+    y = np.asarray(y, dtype=np.float64)
+    n = len(y)
+    if n < 2:
+        return AutocorrResult(float(y.mean()) if n else math.nan, math.nan, math.nan, 0,
+                              n, math.nan, False)
+    var = float(y.var())
+    rho = autocorrelation(y)
+    taus = 2.0 * np.cumsum(rho) - 1.0  # taus[M] = 1 + 2 sum_{k=1}^{M} rho(k)
+    ok = np.arange(n) >= c * taus
+    M = int(np.argmax(ok)) if ok.any() else n - 1
+    tau = float(taus[M]) if var > 0 else 1.0
+    se = math.sqrt(max(var, 0.0) * max(tau, 0.0) / n)
+    return AutocorrResult(float(y.mean()), se, tau, M, n, var,
+                          bool(ok.any() and n >= RELIABLE_TAUS * max(tau, 1.0)))
 
 
 @dataclass
@@ -139,6 +213,12 @@ def power_spectrum(y, h, nperseg=None):
         nperseg = min(len(y), max(16, 1 << max(4, int(math.log2(max(len(y), 2))) - 3)))
     f, S = welch(y - y.mean(), fs=1.0 / h, nperseg=nperseg, detrend="constant")
     return f, S
+
+
+def ar1_integrated_time(rho):
+    """Integrated autocorrelation time (in samples) of an AR(1) series of lag-1
+    correlation ``rho``: 1 + 2 sum_k rho^k = (1 + rho) / (1 - rho)."""
+    return (1.0 + rho) / (1.0 - rho)
 
 
 def ar1_standard_error(sigma, rho, n):
