@@ -18,9 +18,14 @@ Phi_J is bounded to (max Phi, 1); ``phi_J_at_bound`` flags a fit that ran into 1
 Uncertainties: the square roots of the diagonal of (J^T J)^-1 of the weighted
 residuals (``*_err``, the statistical errors taken at face value), and the same
 scaled by sqrt(chi^2/dof) when that exceeds one (``*_err_scaled``, the Birge ratio:
-honest when the model or the errors are off).  Stuck points (no C_D) and points
-without a ratio are left out; ``--phi-min`` leaves out the dilute end (SPEC: RD
-below Phi ~ 0.5 is unphysical).
+honest when the model or the errors are off).  Stuck points (no C_D, by the one rule
+of :mod:`fpd_fv.analysis.drag`) are never fitted, nor points without a ratio;
+points whose probe travelled less than 2 L over the window are fitted but flagged
+(``not_converged`` per group, and in the table).  Points that differ only in
+``seed`` are first combined into their seed mean with the seed-to-seed error
+(:func:`fpd_fv.sweep.collect.seed_means`); a group with a stuck seed is stuck.
+``--phi-min`` leaves out the dilute end (docs/physics.md 6.5: RD below Phi ~ 0.5
+is unphysical).
 
 ``fpd_fv fit SWEEP_DIR`` reads the points from the sweep (as ``fpd_fv collect``),
 prints the table and writes ``SWEEP_DIR/fit.json`` and ``SWEEP_DIR/fit.md``.
@@ -191,13 +196,16 @@ def _num(v):
 def points_from_rows(rows: Iterable[Mapping], by: Sequence[str] = ("method",),
                      where: Mapping[str, str] | None = None,
                      phi_min: Mapping[str, float] | float = 0.0,
-                     phi_max: Mapping[str, float] | float = math.inf):
+                     phi_max: Mapping[str, float] | float = math.inf,
+                     with_flags: bool = False):
     """Group collect rows (sweep.csv rows or :func:`fpd_fv.sweep.collect_rows`) into
     name -> (phi, ratio, ratio_err) arrays.  ``by``: the keys naming a group
     ("method", or "method", "L"); ``where``: key -> value filters (compared as
     text); ``phi_min``, ``phi_max``: a bound, or method -> bound ("*" for the rest;
     e.g. leave out RD's tunnelling below 0.5, or a box that jams).  Phi is the
-    realised area fraction (the requested one where absent)."""
+    realised area fraction (the requested one where absent).  Stuck points are left
+    out.  ``with_flags``: each group also carries a fourth array, converged (bool;
+    False where the row says not converged)."""
     where = dict(where or {})
     groups: dict[str, list] = {}
     for r in rows:
@@ -215,9 +223,36 @@ def points_from_rows(rows: Iterable[Mapping], by: Sequence[str] = ("method",),
         if not math.isfinite(phi) or phi < lo or phi > hi:
             continue
         name = "/".join(str(r.get(k)) if k == "method" else f"{k}={r.get(k)}" for k in by)
+        conv = str(r.get("converged", "1")) not in ("0", "False", "false")
         groups.setdefault(name, []).append((phi, _num(r.get("C_D_ratio")),
-                                            _num(r.get("C_D_ratio_err"))))
-    return {g: tuple(np.array(c) for c in zip(*v)) for g, v in sorted(groups.items())}
+                                            _num(r.get("C_D_ratio_err")), conv))
+    n = 4 if with_flags else 3
+    return {g: tuple(np.array(c) for c in list(zip(*v))[:n]) for g, v in sorted(groups.items())}
+
+
+def combine_seeds(rows: Sequence[Mapping], seed_key: str = "seed") -> list[dict]:
+    """The rows with every group of points that differ only in ``seed_key`` replaced
+    by its seed mean (:func:`fpd_fv.sweep.collect.seed_means`; the error is the
+    seed-to-seed standard error).  Rows without that key pass unchanged."""
+    rows = [dict(r) for r in rows]
+    if not any(seed_key in r for r in rows):
+        return rows
+    from .sweep.collect import SEED_COLUMNS, TABLE_COLUMNS, seed_means
+
+    skip = {"name", "status", "error", seed_key, *TABLE_COLUMNS, *SEED_COLUMNS}
+    keys = sorted({k for r in rows for k in r if k not in skip}) + [seed_key]
+    fin = [r for r in rows if str(r.get("status", "finished")) == "finished"]
+    combined = seed_means(fin, keys, seed_key)
+    if not combined:
+        return rows
+    others = keys[:-1]
+    done = {tuple(str(c.get(k)) for k in others) for c in combined}
+    out = [r for r in rows if tuple(str(r.get(k)) for k in others) not in done]
+    for c in combined:
+        c = dict(c, status="finished")
+        c["name"] = "seed mean"
+        out.append(c)
+    return out
 
 
 def _bound(b, method, default):
@@ -240,10 +275,14 @@ def fit_rows(rows, by=("method",), where=None, phi_min=0.0, mode="both",
     """Both fits (``mode`` "free", "shared" or "both") of the grouped rows; returns a
     JSON-ready dict with the model, the selection, the free fits per group and the
     shared fit, and a "skipped" note for each group that could not be fitted."""
-    groups = points_from_rows(rows, by, where, phi_min, phi_max)
+    rows = combine_seeds(rows)
+    flagged = points_from_rows(rows, by, where, phi_min, phi_max, with_flags=True)
+    groups = {g: v[:3] for g, v in flagged.items()}
     out = {"model": MODEL, "fit_of": "ln(C_D/C_D1), weights 1/(C_D_ratio_err/C_D_ratio)^2",
            "groups": {g: {"phi": v[0].tolist(), "ratio": v[1].tolist(),
-                          "ratio_err": v[2].tolist()} for g, v in groups.items()},
+                          "ratio_err": v[2].tolist(), "converged": v[3].tolist()}
+                      for g, v in flagged.items()},
+           "not_converged": {g: int(np.sum(~v[3])) for g, v in flagged.items()},
            "selection": {"by": list(by), "where": dict(where or {}),
                          "phi_min": phi_min,
                          "phi_max": None if phi_max == math.inf else phi_max},
@@ -265,13 +304,14 @@ def fit_rows(rows, by=("method",), where=None, phi_min=0.0, mode="both",
 def format_fit(res: dict) -> str:
     """A markdown table of :func:`fit_rows`' result."""
     lines = [f"Model: {res['model']} (weighted fit of {res['fit_of']}).", "",
-             "| group | fit | Φ_J | α | χ²/dof | points | Φ range |",
-             "|---|---|---|---|---|---|---|"]
+             "| group | fit | Φ_J | α | χ²/dof | points | not converged | Φ range |",
+             "|---|---|---|---|---|---|---|---|"]
+    nc = res.get("not_converged", {})
     for g, f in res.get("free", {}).items():
         flag = " (at bound)" if f.get("phi_J_at_bound") else ""
         lines.append(f"| {g} | free | {f['phi_J']:.4f} ± {f['phi_J_err_scaled']:.2g}{flag} | "
                      f"{f['alpha']:.3f} ± {f['alpha_err_scaled']:.2g} | "
-                     f"{f['chi2']:.3g}/{f['dof']} | {f['n']} | "
+                     f"{f['chi2']:.3g}/{f['dof']} | {f['n']} | {nc.get(g, 0)} | "
                      f"{f['phi_min']:.3f}–{f['phi_max']:.3f} |")
     sh = res.get("shared")
     if sh:
@@ -280,10 +320,12 @@ def format_fit(res: dict) -> str:
             lines.append(f"| {g} | shared Φ_J | {sh['phi_J']:.4f} ± "
                          f"{sh['phi_J_err_scaled']:.2g}{flag} | {sh['alpha'][g]:.3f} ± "
                          f"{sh['alpha_err_scaled'][g]:.2g} | {sh['chi2']:.3g}/{sh['dof']} "
-                         f"| {sh['n'][g]} | |")
+                         f"| {sh['n'][g]} | {nc.get(g, 0)} | |")
     for g, why in res.get("skipped", {}).items():
-        lines.append(f"| {g} | not fitted: {why} | | | | | |")
-    lines += ["", "Errors: statistical, scaled by sqrt(χ²/dof) where that exceeds 1."]
+        lines.append(f"| {g} | not fitted: {why} | | | | | | |")
+    lines += ["", "Errors: statistical, scaled by sqrt(χ²/dof) where that exceeds 1.  "
+              "Stuck points are not fitted; not converged: points whose probe travelled "
+              "less than 2 L over the window (fitted, but read them with care)."]
     return "\n".join(lines) + "\n"
 
 

@@ -121,3 +121,37 @@ def test_fit_command_on_a_csv(tmp_path):
     assert res["free"]["rd"]["alpha"] == pytest.approx(1.0, abs=0.1)
     assert (tmp_path / "fit.md").read_text().startswith("Model:")
     assert "| fpd | free |" in out.stdout
+
+
+def test_stuck_points_are_never_fitted_and_unconverged_ones_are_flagged():
+    rows = rows_for("fpd", *synthetic(0.72, 2.5, 0.01, 0))
+    rows[-2]["converged"] = 0
+    # a creeping probe reported stuck keeps no C_D by the rule, but even a table row
+    # that carries a (meaningless) ratio must not enter the fit and pin phi_J
+    rows.append({"method": "fpd", "status": "finished", "phi": 0.713, "phi_realised": 0.713,
+                 "C_D_ratio": 1e4, "C_D_ratio_err": 1.0, "stuck": 1})
+    res = fit_rows(rows, mode="free")
+    assert res["free"]["fpd"]["n"] == len(PHI)
+    assert res["free"]["fpd"]["phi_max"] == PHI.max()
+    assert res["free"]["fpd"]["phi_J"] == pytest.approx(0.72, abs=0.01)
+    assert res["not_converged"] == {"fpd": 1}
+    assert res["groups"]["fpd"]["converged"].count(False) == 1
+    assert "| fpd | free |" in format_fit(res) and "| 1 |" in format_fit(res)
+
+
+def test_seeds_are_combined_into_their_mean_with_the_seed_to_seed_error():
+    phi, r, e = synthetic(0.72, 2.5, 0.0, 0)
+    rows = []
+    for seed, f in ((1, 0.9), (2, 1.1), (3, 1.0)):
+        rows += rows_for("fpd", phi, f * r, 0.001 * r, seed=seed, converged=1)
+    rows[0]["converged"] = 0  # one seed of the first point did not converge
+    res = fit_rows(rows, mode="free")
+    g = res["groups"]["fpd"]
+    assert len(g["phi"]) == len(PHI)  # one point per phi, not three
+    np.testing.assert_allclose(g["ratio"], r, rtol=1e-12)
+    # std of (0.9, 1.1, 1.0) r with ddof 1 is 0.1 r; over sqrt(3) seeds
+    np.testing.assert_allclose(g["ratio_err"], 0.1 * r / math.sqrt(3), rtol=1e-12)
+    assert g["converged"] == [False] + [True] * (len(PHI) - 1)
+    # a stuck seed makes the combined point stuck: left out
+    rows[1]["stuck"] = 1
+    assert len(fit_rows(rows, mode="free")["groups"]["fpd"]["phi"]) == len(PHI) - 1

@@ -1,4 +1,13 @@
-"""``fpd_fv collect``: the finished points of a sweep as sweep.nc, sweep.csv and sweep.md."""
+"""``fpd_fv collect``: the finished points of a sweep as sweep.nc, sweep.csv and sweep.md.
+
+Every drag number comes from the one rule of :mod:`fpd_fv.analysis.drag` (the run's
+summary; a summary written before that rule existed is recomputed from the point's
+``probe.nc`` with its case's ``[run] transient`` and ``stuck_travel``).  A point whose
+probe travelled less than 2 L over the window is flagged ``converged = 0``.  Points
+that differ only in ``seed`` are also combined (:func:`seed_means`): the seed mean with
+the seed-to-seed standard error, in ``sweep_seeds.csv`` and a second table of
+``sweep.md``.
+"""
 from __future__ import annotations
 
 import contextlib
@@ -11,16 +20,18 @@ from pathlib import Path
 
 from ..files import utc_now, write_text_atomic
 from ..rundir import OUTPUT_DIR, SUMMARY_FILE
+from ..analysis.drag import CONVERGED_TRAVEL
 from .points import FAILED_FILE, point_status
 from .spec import Sweep, load_sweep
 
-__all__ = ["TABLE_COLUMNS", "collect_rows", "collect"]
+__all__ = ["TABLE_COLUMNS", "SEED_COLUMNS", "collect_rows", "seed_means", "collect"]
 
 
 #: the per-point quantities of sweep.csv / sweep.nc: name -> (long_name, units)
 TABLE_COLUMNS = {
     "C_D": ("drag coefficient F_eff / V_mean", "1"),
-    "C_D_err": ("statistical error of C_D (block averaging)", "1"),
+    "C_D_err": ("statistical error of C_D (integrated autocorrelation time of the "
+                "probe velocity)", "1"),
     "C_D1": ("single-particle drag C_D^(1)(L) of the probe species", "1"),
     "C_D_ratio": ("C_D / C_D^(1)(L)", "1"),
     "C_D_ratio_err": ("statistical error of C_D / C_D^(1) (C_D_err / C_D1)", "1"),
@@ -29,6 +40,11 @@ TABLE_COLUMNS = {
                   "1"),
     "probe_travel": ("probe travel over the averaging window, in box lengths", "1"),
     "stuck": ("probe stuck (no measurable motion): 1, moving: 0", "1"),
+    "converged": ("probe travelled at least 2 L over the averaging window: 1, not: 0",
+                  "1"),
+    "error_reliable": ("averaging window longer than 50 velocity correlation times: 1",
+                       "1"),
+    "V_corr_time": ("integrated correlation time of the probe velocity", "1"),
     "V_mean": ("mean probe x velocity over the averaging window", "1"),
     "V_err": ("statistical error of V_mean", "1"),
     "phi_realised": ("realised area fraction of the start", "1"),
@@ -37,6 +53,13 @@ TABLE_COLUMNS = {
     "t_end": ("simulated time", "1"),
     "fluid_force_x_mean": ("mean x fluid force on the probe / F_eff", "1"),
     "solid_force_x_mean": ("mean x solid (pair) force on the probe / F_eff", "1"),
+    "total_force_x_mean": ("mean x total (fluid + solid) force on the probe / F_eff", "1"),
+    "fluid_force_abs_x_mean": ("mean |x fluid force| on the probe / F_eff", "1"),
+    "solid_force_abs_x_mean": ("mean |x solid force| on the probe / F_eff", "1"),
+    "total_force_abs_x_mean": ("mean |x total force| on the probe / F_eff", "1"),
+    "fluid_force_abs_mean": ("mean |fluid force| on the probe / F_eff", "1"),
+    "solid_force_abs_mean": ("mean |solid force| on the probe / F_eff", "1"),
+    "total_force_abs_mean": ("mean |total force| on the probe / F_eff", "1"),
     "steady_drift": ("relative change of V between the halves of the window", "1"),
     "wall_seconds": ("wall time of the run", "s"),
 }
@@ -45,24 +68,35 @@ TABLE_COLUMNS = {
 _STATUS_CODES = {"new": 0, "partial": 1, "finished": 2, "failed": 3}
 
 
-def _dv_over_v(outdir: Path, s: dict) -> float | None:
-    """delta V_p / V_mean over the summary's averaging window, from probe.nc."""
-    import numpy as np
+#: flags stored as 0/1 (-1: no value)
+_FLAGS = {"stuck": "moving stuck", "converged": "not_converged converged",
+          "error_reliable": "error_lower_bound error_reliable"}
+
+
+def _drag_entries(outdir: Path, s: dict, case) -> dict:
+    """The drag entries of a finished point: its summary's, or, for a summary written
+    before the one rule (no ``tau_int``), recomputed from ``probe.nc``."""
+    if "tau_int" in s:
+        return s
     import xarray as xr
 
-    from ..analysis.stats import uniform_velocity
+    from ..analysis.drag import probe_summary
 
-    V = s.get("V_mean")
-    if s.get("stuck") or not V:
-        return None
     try:
         with xr.open_dataset(outdir / "probe.nc") as ds:
-            t, x = ds["t"].values.astype(float), ds["x"].values.astype(float)
+            probe = {k: ds[k].values for k in ("t", "x", "dt", "fluid_fx", "fluid_fy",
+                                               "solid_fx", "solid_fy") if k in ds.variables}
+        d, e = probe_summary(probe, float(s["F_eff"]), float(s["a_probe"]), int(s["L"]),
+                             transient=case.run.transient,
+                             stuck_travel=case.run.stuck_travel)
     except (OSError, KeyError, ValueError):
-        return None
-    t0 = float(s.get("t_average_start", t[0]))
-    _, Vw, _ = uniform_velocity(t, x, t0, t[-1])
-    return float(np.sqrt(np.mean((Vw - V) ** 2)) / V)
+        return s
+    out = dict(s, **e)
+    C1 = s.get("C_D1")
+    ok = d.C_D is not None
+    out["C_D_ratio"] = d.C_D / C1 if (ok and C1) else None
+    out["C_D_hydro"] = s["F"] / d.V_mean if ok and s.get("F") else None
+    return out
 
 
 def collect_rows(sweep: Sweep) -> list[dict]:
@@ -76,20 +110,88 @@ def collect_rows(sweep: Sweep) -> list[dict]:
         row["error"] = None
         sp = d / OUTPUT_DIR / SUMMARY_FILE
         if row["status"] == "finished":
-            s = json.loads(sp.read_text(encoding="utf-8"))
+            s = _drag_entries(d / OUTPUT_DIR, json.loads(sp.read_text(encoding="utf-8")),
+                              p.case)
             for k in TABLE_COLUMNS:
                 row[k] = s.get(k)
             row["phi_realised"] = s.get("phi")
             C1 = s.get("C_D1")
             if s.get("C_D_err") is not None and C1:
                 row["C_D_ratio_err"] = s["C_D_err"] / C1
-            row["stuck"] = int(bool(s.get("stuck")))
-            row["dV_over_V"] = _dv_over_v(d / OUTPUT_DIR, s)
+            if row["converged"] is None and s.get("probe_travel") is not None:
+                row["converged"] = bool(s["probe_travel"] >= CONVERGED_TRAVEL)
+            for k in _FLAGS:
+                if row[k] is not None:
+                    row[k] = int(bool(row[k]))
         elif row["status"] == "failed":
             with contextlib.suppress(OSError, ValueError):
                 row["error"] = json.loads((d / FAILED_FILE).read_text())["error"]
         rows.append(row)
     return rows
+
+
+#: the columns of a seed-combined point
+SEED_COLUMNS = ("n_seeds", "n_stuck", "n_not_converged", "phi_realised", "C_D", "C_D_err",
+                "C_D_err_stat", "C_D_ratio", "C_D_ratio_err", "stuck", "converged")
+
+
+def seed_means(rows, keys, seed_key="seed") -> list[dict]:
+    """Combine the finished points that differ only in ``seed_key``.
+
+    ``rows``: :func:`collect_rows` rows (or sweep.csv rows); ``keys``: the varying
+    keys of the sweep.  One row per group of the other keys with at least two seeds:
+    the keys, n_seeds, and, over the seeds, phi_realised (mean), C_D and C_D_ratio (the
+    seed mean) with the seed-to-seed standard error std/sqrt(n) (``C_D_err``,
+    ``C_D_ratio_err``) and the combined statistical error sqrt(sum err^2)/n
+    (``C_D_err_stat``).  A group with any stuck seed is stuck (no mean: the seeds do
+    not agree that the probe moves); converged only when every seed is.  Returns []
+    when the sweep does not vary ``seed_key``.
+    """
+    import numpy as np
+
+    if seed_key not in keys:
+        return []
+    others = [k for k in keys if k != seed_key]
+    groups: dict[tuple, list] = {}
+    for r in rows:
+        if str(r.get("status", "finished")) != "finished":
+            continue
+        groups.setdefault(tuple(str(r.get(k)) for k in others), []).append(r)
+    out = []
+    for key, rs in groups.items():
+        if len(rs) < 2:
+            continue
+        f = lambda r, k: _num(r.get(k))  # noqa: E731
+        stuck = [bool(f(r, "stuck") == 1) for r in rs]
+        conv = [bool(f(r, "converged") == 1) for r in rs]
+        row = {k: rs[0].get(k) for k in others}
+        row.update(n_seeds=len(rs), n_stuck=sum(stuck),
+                   n_not_converged=len(rs) - sum(conv),
+                   phi_realised=float(np.mean([f(r, "phi_realised") for r in rs])),
+                   stuck=int(any(stuck)), converged=int(all(conv)),
+                   C_D=None, C_D_err=None, C_D_err_stat=None, C_D_ratio=None,
+                   C_D_ratio_err=None)
+        if not any(stuck):
+            n = len(rs)
+            for k in ("C_D", "C_D_ratio"):
+                v = np.array([f(r, k) for r in rs])
+                if np.all(np.isfinite(v)):
+                    row[k] = float(v.mean())
+                    row[k + "_err"] = float(v.std(ddof=1) / math.sqrt(n))
+            e = np.array([f(r, "C_D_err") for r in rs])
+            if np.all(np.isfinite(e)):
+                row["C_D_err_stat"] = float(math.sqrt(np.sum(e * e)) / n)
+        out.append(row)
+    return out
+
+
+def _num(v):
+    if v is None or v == "":
+        return math.nan
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def collect(sweep_or_dir) -> list[Path]:
@@ -98,8 +200,24 @@ def collect(sweep_or_dir) -> list[Path]:
     ``sweep.md``; returns their paths."""
     sweep = sweep_or_dir if isinstance(sweep_or_dir, Sweep) else load_sweep(sweep_or_dir)
     rows = collect_rows(sweep)
-    paths = [_write_nc(sweep, rows), _write_csv(sweep, rows), _write_md(sweep, rows)]
+    seeds = seed_means(rows, sweep.varying)
+    paths = [_write_nc(sweep, rows), _write_csv(sweep, rows), _write_md(sweep, rows, seeds)]
+    if seeds:
+        paths.append(_write_seeds_csv(sweep, seeds))
     return paths
+
+
+def _write_seeds_csv(sweep, seeds) -> Path:
+    path = sweep.dir / "sweep_seeds.csv"
+    cols = [k for k in sweep.varying if k != "seed"] + list(SEED_COLUMNS)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    w.writeheader()
+    for r in seeds:
+        w.writerow({k: ("" if r.get(k) is None else
+                        repr(r[k]) if isinstance(r[k], float) else r[k]) for k in cols})
+    write_text_atomic(path, buf.getvalue())
+    return path
 
 
 def _write_csv(sweep, rows) -> Path:
@@ -121,10 +239,10 @@ def _g(v, spec=".4g") -> str:
     return format(v, spec) if isinstance(v, (int, float)) else str(v)
 
 
-def _write_md(sweep, rows) -> Path:
+def _write_md(sweep, rows, seeds=()) -> Path:
     path = sweep.dir / "sweep.md"
     head = [*sweep.varying, "C_D", "C_D/C_D^(1)", "δV_p/V̄_p", "travel (L)", "stuck",
-            "wall (s)", "status"]
+            "converged", "wall (s)", "status"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cd = (f"{_g(r['C_D'])} ± {_g(r['C_D_err'], '.2g')}" if r["C_D"] is not None
@@ -133,10 +251,29 @@ def _write_md(sweep, rows) -> Path:
               if r["C_D_ratio"] is not None else "–")
         st = r["status"] + (f": {r['error']}" if r.get("error") else "")
         stuck = "–" if r["stuck"] is None else ("yes" if r["stuck"] else "no")
+        conv = "–" if r["converged"] is None else ("yes" if r["converged"] else
+                                                   "**no** (< 2 L)")
         cells = [_g(r[k]) for k in sweep.varying] + [
-            cd, ra, _g(r["dV_over_V"], ".3g"), _g(r["probe_travel"], ".3g"), stuck,
+            cd, ra, _g(r["dV_over_V"], ".3g"), _g(r["probe_travel"], ".3g"), stuck, conv,
             _g(r["wall_seconds"], ".0f"), st.replace("|", "/")]
         lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "C_D errors: integrated autocorrelation time of the probe velocity; "
+              "converged: the probe travelled at least 2 L over the averaging window."]
+    if seeds:
+        keys = [k for k in sweep.varying if k != "seed"]
+        head = [*keys, "seeds", "Φ", "C_D (seed mean ± seed-to-seed)", "C_D/C_D^(1)",
+                "stuck seeds", "not converged"]
+        lines += ["", "Seed means (the error is the seed-to-seed standard error):", "",
+                  "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for r in seeds:
+            cd = (f"{_g(r['C_D'])} ± {_g(r['C_D_err'], '.2g')}" if r["C_D"] is not None
+                  else "stuck")
+            ra = (f"{_g(r['C_D_ratio'])} ± {_g(r['C_D_ratio_err'], '.2g')}"
+                  if r["C_D_ratio"] is not None else "–")
+            cells = [_g(r[k]) for k in keys] + [
+                str(r["n_seeds"]), _g(r["phi_realised"]), cd, ra, str(r["n_stuck"]),
+                str(r["n_not_converged"])]
+            lines.append("| " + " | ".join(cells) + " |")
     write_text_atomic(path, "\n".join(lines) + "\n")
     return path
 
@@ -178,10 +315,10 @@ def _write_nc(sweep, rows) -> Path:
 
     data = {}
     for k, (long_name, units) in TABLE_COLUMNS.items():
-        if k == "stuck":
+        if k in _FLAGS:
             data[k] = (vdims, put([r[k] for r in rows], np.int8, -1), {
                 "long_name": long_name, "flag_values": np.array([0, 1], np.int8),
-                "flag_meanings": "moving stuck"})
+                "flag_meanings": _FLAGS[k]})
         else:
             data[k] = (vdims, put([r[k] for r in rows], float, np.nan),
                        {"long_name": long_name, "units": units})
