@@ -10,17 +10,36 @@ in a periodic L x L box at F = 0.5,
 so that a lone particle moves identically in both methods (terminal velocity F_eff/zeta).
 The computed values live with their provenance in ``fpd_fv/data/calibration.json``
 (written by ``python -m fpd_fv calibrate``, :mod:`fpd_fv.calibration`).  For a box that
-is not in the table the value is extrapolated with the Hasimoto / Sangani-Acrivos law
-(SPEC section 6), c = pi a_h^2/L^2,
+is not in the table the value is extrapolated.  The Stokes law of a periodic array of
+cylinders (Hasimoto / Sangani-Acrivos, docs/physics.md 6.1), c = pi a_h^2/L^2,
 
-    C_hyd(L) = 4 pi eta_s / (ln(L/a_h) - 1.3105 + c - 0.887 c^2 + 2.038 c^3),
+    C_hyd(L) = 4 pi eta_s / D_0(L),  D_0 = ln(L/a_h) - 1.3105 + c - 0.887 c^2 + 2.038 c^3,
 
-with one effective hydrodynamic radius a_h fitted to the computed sizes of that radius.
-The law is for the total force F over V, the *hydrodynamic* drag C_hyd = F / V =
+does not describe the table: at F = 0.5 the Oseen length eta_s/(rho V) is about 44
+at L = 64 and 15 at L = 256, so the box Reynolds number Re_L = rho V L / eta_s runs
+from 1.5 to 20 and inertia stiffens the drag in the large boxes (a Stokes fit to
+L = 64, 128, 256 leaves residuals of 3, -1, -8 % and at L = 512 reads 14-15 % below
+the inertial law).  With three or
+more computed sizes the extrapolation therefore uses the *inertial law*
+
+    C_hyd(L) = 4 pi eta_s / [ D_0(L) - ln(1 + beta Re_L) ],   Re_L = rho F L / (eta_s C_hyd),
+
+solved self-consistently (V = F / C_hyd), with a_h and beta fitted to the table.  It is
+the Stokes law while Re_L << 1/beta and turns into an L-independent, Oseen-type drag
+4 pi eta_s / [ln(eta_s / (beta rho V a_h)) - 1.3105] once the box is many Oseen
+lengths wide; beta = 0 is the Stokes law.  With one or two sizes only a_h is fitted
+(Stokes law).  The fitted form is a crossover interpolation, not a derived result:
+other two-parameter forms fitted to the same three sizes as well (an inertial term
+linear in Re_L, in the denominator or as a factor of the drag; residuals 0.4-1.3 %)
+give values up to 6 % higher at L = 512 and 16 % higher at L = 1024 (they do not
+saturate); that spread, not the fit residual, is the uncertainty of an extrapolated
+value.
+
+The laws are for the total force F over V, the *hydrodynamic* drag C_hyd = F / V =
 C_D^(1) Omega/Omega'; the factor Omega'/Omega of the smooth profile does not depend on L,
 so the fit is made on C_D^(1) Omega/Omega' and the result multiplied back:
 
-    zeta(L) = C_hyd(L; a_h) Omega'/Omega.
+    zeta(L) = C_hyd(L; a_h, beta) Omega'/Omega.
 
 Table format (JSON)::
 
@@ -46,7 +65,8 @@ from pathlib import Path
 from .files import write_json_atomic
 
 __all__ = ["TABLE_PATH", "HASIMOTO_LAMBDA", "SA_C2", "SA_C3", "CALIBRATION_F",
-           "hasimoto_drag", "fit_hydrodynamic_radius", "load_table", "merge", "save_table",
+           "hasimoto_drag", "fit_hydrodynamic_radius", "inertial_drag", "fit_inertial_law",
+           "INERTIAL_MIN_SIZES", "load_table", "merge", "save_table",
            "friction", "case_friction", "DragTable"]
 
 #: the packaged table
@@ -58,6 +78,9 @@ SA_C2, SA_C3 = -0.887, 2.038
 
 #: the drag force of the calibration runs (SPEC section 4)
 CALIBRATION_F = 0.5
+
+#: computed sizes needed to fit the inertial law (a_h and beta); fewer: Stokes law
+INERTIAL_MIN_SIZES = 3
 
 _MATCH = 1e-9  # relative tolerance on radius and fluid parameters
 
@@ -100,6 +123,57 @@ def fit_hydrodynamic_radius(Ls, C_hyd, a0, eta_s=1.0):
     sol = least_squares(res, [x0], bounds=([1e-3 * a0], [hi]), xtol=1e-15, ftol=1e-15,
                         gtol=1e-15)
     return float(sol.x[0])
+
+
+def inertial_drag(L, a_h, beta, F=CALIBRATION_F, eta_s=1.0, rho=1.0):
+    """Hydrodynamic drag C_hyd = F/V of the inertial law (module docstring) at box
+    side ``L`` [lattice units] for the drive ``F``: the root of
+
+        C [D_0(L; a_h) - ln(1 + beta rho F L / (eta_s C))] = 4 pi eta_s,
+
+    whose left side increases monotonically with C.  beta = 0 gives
+    :func:`hasimoto_drag`.  Scalar ``L`` only."""
+    import math
+
+    from scipy.optimize import brentq
+
+    C0 = hasimoto_drag(float(L), a_h, eta_s)
+    if beta <= 0.0:
+        return C0
+    D0 = 4.0 * math.pi * eta_s / C0
+
+    def g(C):
+        return C * (D0 - math.log1p(beta * rho * F * L / (eta_s * C))) - 4.0 * math.pi * eta_s
+
+    hi = C0
+    while g(hi) <= 0.0:
+        hi *= 2.0
+    return float(brentq(g, C0 * 1e-12 if g(C0 * 1e-12) < 0 else 0.5 * C0, hi,
+                        xtol=1e-15 * hi, rtol=1e-15, maxiter=500))
+
+
+def fit_inertial_law(Ls, C_hyd, a0, F=CALIBRATION_F, eta_s=1.0, rho=1.0):
+    """(a_h, beta) that fit :func:`inertial_drag` to the hydrodynamic drags ``C_hyd``
+    at box sizes ``Ls`` (least squares in relative terms, beta >= 0).  ``a0``: the
+    starting guess of a_h (the nominal radius)."""
+    import numpy as np
+    from scipy.optimize import least_squares
+
+    Ls = np.asarray(Ls, dtype=float)
+    C = np.asarray(C_hyd, dtype=float)
+    hi = 0.45 * float(Ls.min())
+
+    def res(p):
+        return np.array([inertial_drag(x, p[0], p[1], F, eta_s, rho) for x in Ls]) / C - 1.0
+
+    best = None
+    for b0 in (0.0, 0.003, 0.01, 0.03):
+        a_start = min(max(a0, 1e-3 * a0), 0.99 * hi)
+        sol = least_squares(res, [a_start, b0], bounds=([1e-3 * a0, 0.0], [hi, 10.0]),
+                            xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        if best is None or sol.cost < best.cost:
+            best = sol
+    return float(best.x[0]), float(best.x[1])
 
 
 # ----------------------------------------------------------------------------- the table
@@ -159,11 +233,12 @@ def friction(L, radius, xi=1.0, table=None, *, eta_p=50.0, eta_s=1.0, rho=1.0):
     table : a table dict, a :class:`DragTable`, a path, or None for the packaged table
 
     Returns ``(zeta, info)``: ``info`` is "computed" for a table entry, or
-    "extrapolated (fit to L = 64, 128; a_h = 8.123; largest fit residual 1.2%)" from the
-    Hasimoto-Sangani-Acrivos law fitted to the entries of this radius (also between
-    computed sizes).  At F = 0.5 inertia (Oseen length eta_s/(rho V) ~ 20 < L) bends
-    the computed drags away from this Stokes law in large boxes; the residual shows it.
-    Raises LookupError when the table holds nothing for this radius and fluid.
+    "extrapolated (inertial law fitted to L = 64, 128, 256; a_h = 10.28, beta = 0.0114;
+    largest fit residual 1.4%)" (module docstring; the Stokes law, beta = 0, when the
+    table holds fewer than :data:`INERTIAL_MIN_SIZES` sizes of this radius).  The
+    residual is that of the fit; the uncertainty of the form itself is larger (module
+    docstring).  Raises LookupError when the table holds nothing for this radius and
+    fluid.
     """
     from .profile import shape_factors
 
@@ -184,12 +259,24 @@ def friction(L, radius, xi=1.0, table=None, *, eta_p=50.0, eta_s=1.0, rho=1.0):
     mine.sort(key=lambda e: e["L"])
     Ls = [float(e["L"]) for e in mine]
     C_hyd = [float(e["C_D1"]) * om / om2 for e in mine]
-    a_h = fit_hydrodynamic_radius(Ls, C_hyd, radius, eta_s)
-    zeta = float(hasimoto_drag(float(L), a_h, eta_s) * om2 / om)
+    Fs = {float(e.get("F", CALIBRATION_F)) for e in mine}
+    if len(Fs) != 1:
+        raise LookupError(f"calibration entries of radius {radius:g} at several drives "
+                          f"{sorted(Fs)}: one drive per fit")
+    F = Fs.pop()
     fit = ", ".join(str(int(x)) for x in Ls)
-    worst = max(abs(hasimoto_drag(x, a_h, eta_s) / c - 1.0) for x, c in zip(Ls, C_hyd))
-    return zeta, (f"extrapolated (fit to L = {fit}; a_h = {a_h:.4f}; "
-                  f"largest fit residual {100 * worst:.2g}%)")
+    if len(mine) >= INERTIAL_MIN_SIZES:
+        a_h, beta = fit_inertial_law(Ls, C_hyd, radius, F, eta_s, rho)
+        law = lambda x: inertial_drag(x, a_h, beta, F, eta_s, rho)  # noqa: E731
+        what = f"inertial law fitted to L = {fit}; a_h = {a_h:.4f}, beta = {beta:.4g}"
+    else:
+        a_h = fit_hydrodynamic_radius(Ls, C_hyd, radius, eta_s)
+        law = lambda x: hasimoto_drag(x, a_h, eta_s)  # noqa: E731
+        what = (f"Stokes law fitted to L = {fit}; a_h = {a_h:.4f}; inertia not fitted "
+                f"with fewer than {INERTIAL_MIN_SIZES} sizes")
+    zeta = float(law(float(L)) * om2 / om)
+    worst = max(abs(law(x) / c - 1.0) for x, c in zip(Ls, C_hyd))
+    return zeta, f"extrapolated ({what}; largest fit residual {100 * worst:.2g}%)"
 
 
 def case_friction(case, table=None):

@@ -25,12 +25,12 @@ def fake_summary(L, probe="A", C_D=20.0):
             "date": "2026-01-01T00:00:00+00:00", "commit": "abc1234"}
 
 
-def synthetic_table(a_h, Ls, radius=8.96, species="A"):
+def synthetic_table(a_h, Ls, radius=8.96, species="A", beta=0.0):
     om, om2 = shape_factors(radius, 1.0)
     entries = []
     for L in Ls:
         e = entry_from_summary(fake_summary(L, species))
-        e["C_D1"] = fr.hasimoto_drag(L, a_h) * om2 / om
+        e["C_D1"] = fr.inertial_drag(L, a_h, beta) * om2 / om
         entries.append(e)
     return fr.merge({"entries": []}, entries)
 
@@ -54,18 +54,56 @@ def test_exact_lookup():
     assert fr.friction(64, 6.4) == (e["C_D1"], "computed")
 
 
-def test_extrapolation_reproduces_the_law():
+def test_inertial_law_solves_its_equation_and_reduces_to_stokes():
+    import math
+
+    a_h, beta, F = 10.3, 0.012, 0.5
+    for L in (64, 256, 1024):
+        C = fr.inertial_drag(L, a_h, beta, F)
+        c = math.pi * a_h ** 2 / L ** 2
+        D0 = math.log(L / a_h) - 1.3105 + c - 0.887 * c * c + 2.038 * c ** 3
+        assert C * (D0 - math.log1p(beta * F * L / C)) == pytest.approx(4 * math.pi, rel=1e-12)
+        assert C > fr.hasimoto_drag(L, a_h)  # inertia adds drag
+    assert fr.inertial_drag(512, a_h, 0.0) == fr.hasimoto_drag(512, a_h)
+
+
+@pytest.mark.parametrize("beta", [0.0, 0.0114])
+def test_extrapolation_reproduces_the_law(beta):
     a_h = 10.3
-    table = synthetic_table(a_h, [64, 128, 256])
+    table = synthetic_table(a_h, [64, 128, 256], beta=beta)
     om, om2 = shape_factors(8.96, 1.0)
     for L in (96, 512, 1024):
         zeta, info = fr.friction(L, 8.96, table=table)
-        assert zeta == pytest.approx(fr.hasimoto_drag(L, a_h) * om2 / om, rel=1e-6)
-        assert info.startswith("extrapolated (fit to L = 64, 128, 256; a_h = 10.3000")
-    # a single size fixes a_h exactly
+        assert zeta == pytest.approx(fr.inertial_drag(L, a_h, beta) * om2 / om, rel=1e-6)
+        assert info.startswith("extrapolated (inertial law fitted to L = 64, 128, 256; "
+                               "a_h = 10.3000")
+    # one or two sizes fix a_h of the Stokes law only
     zeta, info = fr.friction(512, 8.96, table=synthetic_table(a_h, [128]))
     assert zeta == pytest.approx(fr.hasimoto_drag(512, a_h) * om2 / om, rel=1e-6)
-    assert "fit to L = 128;" in info
+    assert "Stokes law fitted to L = 128;" in info
+
+
+def test_shipped_table_extrapolates_with_the_inertial_law():
+    """The computed C_D^(1)(L) at F = 0.5 bend away from the Stokes law (inertia): the
+    inertial law fits the three sizes of each radius within 1.5 %, where the Stokes
+    law misses the L = 256 point by 8 %; at L = 512 it gives 14-15 % more drag."""
+    table = fr.load_table()
+    for radius in (8.96, 6.4):
+        om, om2 = shape_factors(radius, 1.0)
+        mine = sorted((e for e in table["entries"] if e["radius"] == radius),
+                      key=lambda e: e["L"])
+        Ls = [e["L"] for e in mine]
+        assert Ls == [64, 128, 256]
+        C = [e["C_D1"] * om / om2 for e in mine]
+        a_s = fr.fit_hydrodynamic_radius(Ls, C, radius)
+        stokes = max(abs(fr.hasimoto_drag(x, a_s) / c - 1) for x, c in zip(Ls, C))
+        a_h, beta = fr.fit_inertial_law(Ls, C, radius)
+        inertial = max(abs(fr.inertial_drag(x, a_h, beta) / c - 1) for x, c in zip(Ls, C))
+        assert stokes > 0.07 and inertial < 0.015 and beta > 0
+        zeta, info = fr.friction(512, radius)
+        assert zeta == pytest.approx(fr.inertial_drag(512, a_h, beta) * om2 / om, rel=1e-9)
+        assert 1.12 < zeta / (fr.hasimoto_drag(512, a_s) * om2 / om) < 1.2
+        assert "inertial law" in info and "residual" in info
 
 
 def test_lookup_refuses_other_radius_or_fluid():
