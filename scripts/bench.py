@@ -59,7 +59,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_fluid  # noqa: E402  (Timed: accumulate wall time of a callable)
 import bench_particles  # noqa: E402  (bench: the RD step; box_for: L holding N disks)
 
-from fpd_fv.analysis.drag import drag_coefficient  # noqa: E402
+from fpd_fv.analysis.drag import steady_drag  # noqa: E402
 from fpd_fv.config import Case  # noqa: E402
 from fpd_fv.poisson import Projector  # noqa: E402
 from fpd_fv.simulation import Runner, StopFlag, single_threaded_blas  # noqa: E402
@@ -136,8 +136,8 @@ def fig1(t_answer, repeats, seconds, workdir, quick):
         out = Path(workdir) / f"fig1_{label}"
         r, s, wall = run_loop(fpd_case(L, phi, scheme, t_answer, F, **run), out)
         t, x, _ = probe_series(out)
-        d = drag_coefficient(t, x, r.m.F_eff, transient=0.3, a_probe=r.case.a_probe,
-                             stuck_travel=0.0)
+        d = steady_drag(t, x, r.m.F_eff, transient=0.3, a_probe=r.case.a_probe,
+                        stuck_travel=0.0)
         runners[label], series[label] = r, (t, x)
         res["schemes"][label] = {
             "scheme": scheme, "run": run, "steps": int(s["steps"]), "wall_s_whole_run": wall,

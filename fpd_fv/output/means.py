@@ -52,7 +52,10 @@ class ProbeFrameMeans:
     * ``host_area[kx, ky]``: their areas pi a_i^2;
     * ``gp_sum``, ``gp_count``: sum of sigma^0 sigma^i / |sigma^0|^2 over hosts in the
       bin and how many terms (only samples with sigma^0 != 0 contribute;
-      ``n_stress`` counts those samples);
+      ``n_stress`` counts those samples).  G_p of docs/physics.md 5.5 is the
+      delta-sum ``gp_sum / (n_stress b^2)`` (:func:`fpd_fv.analysis.maps.gp_maps`);
+      ``gp_count`` serves only the separately named conditional mean
+      ``gp_sum / gp_count``;
     * FPD (``u, v`` given): ``flow_u_sum, flow_v_sum, flow_uu_sum, flow_vv_sum,
       flow_uv_sum`` of the velocity averaged to cell centres (two-point averages);
       with ``eta_c, eta_n, sumphi_c`` also ``dissipation_sum`` (the SPEC 5.7
