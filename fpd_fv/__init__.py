@@ -2,7 +2,7 @@
 particle dragged through a 2D athermal suspension, on a MAC finite-volume grid.
 
 Lattice units throughout: spacing 1, fluid density rho, solvent viscosity eta_s,
-time rho * 1**2 / eta_s.  See ``SPEC.md`` (shared) and README.md.
+time rho * 1**2 / eta_s.  See ``docs/physics.md`` (the model, units, measured quantities) and README.md.
 """
 
 __version__ = "0.1.0.dev0"

@@ -1,6 +1,6 @@
 """``fpd_fv calibrate``: the lone-particle FPD runs that fill the single-particle drag table.
 
-SPEC section 4 fixes the RD friction zeta_i as the drag coefficient that this project's
+docs/physics.md §4.2 fixes the RD friction zeta_i as the drag coefficient that this project's
 own FPD gives for one particle of radius a_i alone in a periodic L x L box at F = 0.5,
 C_D^(1)(L, a) = F_eff / V_mean.  This module builds those cases
 (:func:`calibration_case`), runs them through :func:`fpd_fv.simulation.run_case`, and
@@ -22,7 +22,7 @@ __all__ = ["calibration_case", "entry_from_summary", "main"]
 
 
 def calibration_case(L, species, t_factor=7.2):
-    """The lone-particle FPD case of the calibration (SPEC section 4): F = 0.5,
+    """The lone-particle FPD case of the calibration (docs/physics.md §4.2): F = 0.5,
     t_end = max(1500, t_factor L^2 / (4 pi^2)), transient 0.6 for L > 64 else 0.4."""
     from .config import Case
 
@@ -81,7 +81,7 @@ def main(argv) -> int:
     p = argparse.ArgumentParser(
         prog="fpd_fv calibrate",
         description="Compute the single-particle FPD drag C_D1(L, a) (the RD friction, "
-                    "SPEC section 4) and merge it with provenance into the table.")
+                    "docs/physics.md §4.2) and merge it with provenance into the table.")
     p.add_argument("--L", type=int, nargs="+", default=[], help="box sizes")
     p.add_argument("--species", nargs="+", choices=("A", "B"), default=["A", "B"])
     p.add_argument("--t-factor", type=float, default=7.2,

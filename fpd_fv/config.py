@@ -1,7 +1,7 @@
 """The ``case.toml`` schema: defaults, validation and the resolved :class:`Case`.
 
 A case directory holds one ``case.toml``; :func:`load_case` reads it and returns a
-frozen :class:`Case` with every default filled in (the values of SPEC.md).  Every
+frozen :class:`Case` with every default filled in (the values of docs/physics.md §8).  Every
 problem is reported as a single-line :class:`CaseError` naming the file, the key and
 what is allowed, e.g.::
 
@@ -30,7 +30,7 @@ Rules beyond a key's own range (each reported against the key named first):
 - ``[system] L > 2*(a_probe + 4*xi)``: the probe and its interface fit in the box;
 - ``[run] dt_init <= dt_max``;
 - FPD with ``scheme = "explicit"``: ``[run] dt <= rho/(4*eta_p)``, the explicit
-  diffusion limit (SPEC §3).  Left out, dt defaults to ``min(0.004, 0.2*rho/eta_p)``:
+  diffusion limit (docs/physics.md §7.8).  Left out, dt defaults to ``min(0.004, 0.2*rho/eta_p)``:
   the published 0.004 at the default eta_p = 50 (0.8 of the limit), and 0.8 of the
   limit when a stiffer eta_p would make 0.004 unstable.  For the implicit scheme, and
   for RD whatever its ``scheme`` (RD has no fluid step: the scheme has no meaning
@@ -72,7 +72,7 @@ SOLVER_KINDS = ("auto", "amg", "jacobi", "fft")
 #: pressure correction of the implicit scheme (fpd_fv.fluid.PROJECTIONS)
 PROJECTIONS = ("rotational", "standard")
 
-#: The published explicit FPD step (SPEC §3) and its fraction of the diffusion limit.
+#: The published explicit FPD step (docs/physics.md §7.8) and its fraction of the diffusion limit.
 EXPLICIT_DT = 0.004
 EXPLICIT_DT_SAFETY = 0.8
 #: default [run] dt_max of FPD with host particles (phi > 0); 4.0 for the lone probe
@@ -193,7 +193,7 @@ class Output:
 @dataclass(frozen=True)
 class RDParams:
     """RD friction overrides zeta_A, zeta_B [force / velocity per unit length]; None
-    (the default) takes C_D^(1)(L, a) from the calibration table (SPEC section 4)."""
+    (the default) takes C_D^(1)(L, a) from the calibration table (docs/physics.md §4.2)."""
 
     zeta_A: float | None
     zeta_B: float | None

@@ -1,6 +1,6 @@
 """The study's divergence law of the drag, fitted per method: ``fpd_fv fit SWEEP_DIR``.
 
-Model (SPEC section 6, "roughly as a power law")::
+Model (docs/physics.md §5.11, "roughly as a power law")::
 
     C_D / C_D^(1) = [(Phi_J - Phi) / Phi_J]^(-alpha),   0 <= Phi < Phi_J,
 
@@ -19,7 +19,7 @@ Uncertainties: the square roots of the diagonal of (J^T J)^-1 of the weighted
 residuals (``*_err``, the statistical errors taken at face value), and the same
 scaled by sqrt(chi^2/dof) when that exceeds one (``*_err_scaled``, the Birge ratio:
 honest when the model or the errors are off).  Stuck points (no C_D) and points
-without a ratio are left out; ``--phi-min`` leaves out the dilute end (SPEC: RD
+without a ratio are left out; ``--phi-min`` leaves out the dilute end (docs/physics.md §6.5: RD
 below Phi ~ 0.5 is unphysical).
 
 ``fpd_fv fit SWEEP_DIR`` reads the points from the sweep (as ``fpd_fv collect``),

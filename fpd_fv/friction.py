@@ -1,7 +1,7 @@
 """The single-particle drag table and its lookup: the RD friction zeta_i = C_D^(1)(L, a_i)
-(SPEC sections 4, 6).
+(docs/physics.md §4.2, §6.1).
 
-RD gives every particle a constant Stokes friction zeta_i.  SPEC section 4 fixes it as the
+RD gives every particle a constant Stokes friction zeta_i.  docs/physics.md §4.2 fixes it as the
 drag coefficient that this project's own FPD gives for one particle of radius a_i alone
 in a periodic L x L box at F = 0.5,
 
@@ -11,7 +11,7 @@ so that a lone particle moves identically in both methods (terminal velocity F_e
 The computed values live with their provenance in ``fpd_fv/data/calibration.json``
 (written by ``python -m fpd_fv calibrate``, :mod:`fpd_fv.calibration`).  For a box that
 is not in the table the value is extrapolated with the Hasimoto / Sangani-Acrivos law
-(SPEC section 6), c = pi a_h^2/L^2,
+(docs/physics.md §6.1), c = pi a_h^2/L^2,
 
     C_hyd(L) = 4 pi eta_s / (ln(L/a_h) - 1.3105 + c - 0.887 c^2 + 2.038 c^3),
 
@@ -52,17 +52,17 @@ __all__ = ["TABLE_PATH", "HASIMOTO_LAMBDA", "SA_C2", "SA_C3", "CALIBRATION_F",
 #: the packaged table
 TABLE_PATH = Path(__file__).resolve().parent / "data" / "calibration.json"
 
-#: Hasimoto's constant (SPEC section 6) and the Sangani-Acrivos coefficients
+#: Hasimoto's constant (docs/physics.md §6.1) and the Sangani-Acrivos coefficients
 HASIMOTO_LAMBDA = 1.3105
 SA_C2, SA_C3 = -0.887, 2.038
 
-#: the drag force of the calibration runs (SPEC section 4)
+#: the drag force of the calibration runs (docs/physics.md §4.2)
 CALIBRATION_F = 0.5
 
 _MATCH = 1e-9  # relative tolerance on radius and fluid parameters
 
 _DESCRIPTION = ("Single-particle FPD drag C_D1 = F_eff/V_mean of one particle alone in a "
-                "periodic L x L box at F = 0.5 (SPEC section 4): the RD friction. "
+                "periodic L x L box at F = 0.5 (docs/physics.md §4.2): the RD friction. "
                 "Written by `python -m fpd_fv calibrate`; see fpd_fv/calibration.py.")
 
 
@@ -72,7 +72,7 @@ _DESCRIPTION = ("Single-particle FPD drag C_D1 = F_eff/V_mean of one particle al
 def hasimoto_drag(L, a_h, eta_s=1.0):
     """Hasimoto / Sangani-Acrivos drag per length of a cylinder of radius ``a_h`` in a
     periodic L x L box: 4 pi eta_s / (ln(L/a_h) - 1.3105 + c - 0.887 c^2 + 2.038 c^3),
-    c = pi a_h^2 / L^2 (SPEC section 6).  Works on scalars or numpy arrays."""
+    c = pi a_h^2 / L^2 (docs/physics.md §6.1).  Works on scalars or numpy arrays."""
     import numpy as np
 
     L = np.asarray(L, dtype=float)

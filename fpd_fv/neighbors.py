@@ -1,6 +1,6 @@
-"""Pair forces, energy and per-particle virial stress by a periodic cell list (SPEC §2, §5.5).
+"""Pair forces, energy and per-particle virial stress by a periodic cell list (docs/physics.md §2.2, §5.5).
 
-Soft-core pair potential (SPEC §2), purely repulsive, truncated and not shifted:
+Soft-core pair potential (docs/physics.md §2.2), purely repulsive, truncated and not shifted:
 
     U(R) = ε (σ_ij / R)^36   for R < c σ_ij,   0 otherwise,   σ_ij = a_i + a_j,
 
@@ -9,7 +9,7 @@ with cutoff factor c = 1.5 by default (U(1.5 σ) ≈ 4.6e-7 ε).  The force on i
     F^ij = −∂U/∂R · R^ij / R = 36 U(R) R^ij / R²,
 
 where R^ij = R_i − R_j is the minimum-image separation in the periodic L×L box.  The
-per-particle virial stress (SPEC §5.5) and its pressure-like trace are
+per-particle virial stress (docs/physics.md §5.5) and its pressure-like trace are
 
     σ^i_αβ = ½ Σ_j F^ij_α R^ij_β,        σ^i_αα = ½ Σ_j F^ij · R^ij,
 
@@ -293,7 +293,7 @@ class PairResult:
 
     @property
     def trace(self) -> np.ndarray:
-        """Pressure-like trace σ^i_αα [N] (SPEC §5.5)."""
+        """Pressure-like trace σ^i_αα [N] (docs/physics.md §5.5)."""
         return self.stress[:, 0, 0] + self.stress[:, 1, 1]
 
 
@@ -301,7 +301,7 @@ class PairResult:
 class PairList:
     """Interacting pairs i < j [M], force on i from j [M, 2] and its magnitude [M].
 
-    Sorted by (i, j).  For force-chain plots (SPEC §5.9).
+    Sorted by (i, j).  For force-chain plots (docs/physics.md §5.9).
     """
 
     i: np.ndarray
@@ -502,7 +502,7 @@ class PairForces:
 
     Wraps one :class:`CellList` for fixed radii; ``compute(pos, force)`` fills the pair
     forces F_i^p [N, 2] and keeps the energy and the per-particle virial stress
-    sigma^i (SPEC section 5.5) of that configuration in ``energy`` and ``stress``.
+    sigma^i (docs/physics.md §5.5) of that configuration in ``energy`` and ``stress``.
 
     The stress costs 40-50 % of a pair pass and only output records need it: with
     ``want_stress`` False, ``compute`` skips it and keeps the positions, and reading

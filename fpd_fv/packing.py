@@ -1,4 +1,4 @@
-"""Reproducible dense random starts at a given area fraction (SPEC §2).
+"""Reproducible dense random starts at a given area fraction (docs/physics.md §2.3).
 
 Random placement at Φ ≈ 0.7 overlaps badly and the r^-36 potential would then explode,
 so the start is built by growing the disks while minimising their overlaps.

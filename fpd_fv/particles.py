@@ -1,14 +1,14 @@
-"""Particle species, counts at a requested area fraction, and radii arrays (SPEC §2).
+"""Particle species, counts at a requested area fraction, and radii arrays (docs/physics.md §2.1).
 
 The suspension is a binary mixture of soft disks, species A (radius a_A = 8.96) and
 species B (radius a_B = 6.4), radius ratio 1.4, with N_A ≈ N_B.  The area fraction is
 
-    Φ = π (N_A a_A² + N_B a_B²) / L²                                  [SPEC §2]
+    Φ = π (N_A a_A² + N_B a_B²) / L²                                  [physics.md §2.1]
 
 The probe is one particle of its species (A by default) and has index 0 in every array.
 Lengths are in lattice units (spacing Δ = 1).
 
-The periodic minimum image and the soft-core pair law (SPEC §2) are here once, in
+The periodic minimum image and the soft-core pair law (docs/physics.md §2.2) are here once, in
 NumPy (:func:`minimum_image`, :func:`soft36`): the twin that the analysis, the output
 and the tests use.  The solver's Numba kernels of the same law (the cell-list pass,
 the per-particle stress) live in :mod:`fpd_fv.neighbors`; the dense start in
@@ -38,7 +38,7 @@ def minimum_image(d, L):
 
 
 def soft36(r2, sigma, epsilon=1.0):
-    """The soft-core pair law U(R) = epsilon (sigma/R)^36 (SPEC §2) at squared distances
+    """The soft-core pair law U(R) = epsilon (sigma/R)^36 (docs/physics.md §2.2) at squared distances
     ``r2`` [lattice units²] for contact distances ``sigma = a_i + a_j`` (arrays that
     broadcast): returns ``(U, f)`` with the force on i from j F^ij = f R^ij,
     f = -(dU/dR)/R = 36 U / R².  No cutoff: the caller keeps the pairs with

@@ -1,5 +1,5 @@
 """Result 1: single-particle drag C_D^(1)(L) for both radii against the
-Hasimoto-Sangani-Acrivos law (SPEC section 6).
+Hasimoto-Sangani-Acrivos law (docs/physics.md §6.1).
 
 What it shows: one FPD particle alone in a periodic L x L box, pulled in the Stokes
 regime (F = 5e-4, dt up to 2000: the steady Stokes limit, inertia negligible), for

@@ -3,7 +3,7 @@ of the divergence law C_D/C_D^(1) = [(Phi_J - Phi)/Phi_J]^(-alpha).
 
 What it shows: the drag rises steeply towards a jamming fraction Phi_J; with
 hydrodynamic interactions (FPD) far more steeply than without (RD), and for FPD the
-ratio does not depend on L (SPEC section 6).  F = 0.5, probe A; L = 64 and 128 (FPD
+ratio does not depend on L (docs/physics.md §6.1).  F = 0.5, probe A; L = 64 and 128 (FPD
 also 256 in the full mode).  RD below Phi ~ 0.5 is unphysical (the probe cuts a
 tunnel) and is left out of its fit.  Each run lasts until the probe has travelled
 about N_TRAVEL box lengths at the drag the law predicts (estimated; capped).

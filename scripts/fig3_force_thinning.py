@@ -1,7 +1,7 @@
 """Result 3: force thinning near jamming: C_D and delta V_p / V_p against the drag
 force F at Phi = 0.65, for FPD and RD, marking the points where the probe is stuck.
 
-What it shows (SPEC section 6): near jamming the probe does not move for small F
+What it shows (docs/physics.md §5.10, §6.5): near jamming the probe does not move for small F
 and moves above a yield force; above it C_D falls steeply with F.  The velocity
 fluctuations delta V_p / V_p are large near the yield force; FPD's are smoother than
 RD's.  Phi = 0.65, probe A, F from 0.01 to 10; L = 64 (and 256 in the full mode).

@@ -1,8 +1,8 @@
 """Result 4: probe-frame maps at Phi = 0.65 for FPD and RD: host density, mean flow
 and its deviation (FPD), the stress correlation G_p and the displacement correlation
-G_u at two lags (probe travel 0.625 and 15.6 a_p; SPEC section 5).
+G_u at two lags (probe travel 0.625 and 15.6 a_p; docs/physics.md §5.6).
 
-What it shows (SPEC section 6): FPD keeps the host density around the probe nearly
+What it shows (docs/physics.md §6.5): FPD keeps the host density around the probe nearly
 fore-aft symmetric (back flow), RD leaves a void behind the probe; the correlations
 show how far the probe's push reaches.  Probe A, F = 0.5 (quick mode: F = 2, so that
 the probe moves within a short run); L = 128 (quick: 64).  The maps are the run's

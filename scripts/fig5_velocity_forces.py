@@ -1,11 +1,11 @@
 """Result 5: probe velocity traces at Phi = 0.65 and 0.7 (FPD and RD), and the
 fluid / solid decomposition of the force on the probe against Phi (FPD).
 
-What it shows (SPEC section 6): FPD velocity fluctuations are smoother than RD's
+What it shows (docs/physics.md §6.5): FPD velocity fluctuations are smoother than RD's
 saw-tooth; for Phi >~ 0.5 the solid (pair) force on the probe exceeds the fluid
 force.  Traces: V_px(t)/V_p against t/tau_p, tau_p = a_p/V_p, over the averaging
 window (a probe that is stuck is shown against t, unscaled).  Forces: the x
-components of the fluid and solid terms of the force identity (SPEC sections 3, 5.8),
+components of the fluid and solid terms of the force identity (docs/physics.md §3.4, §5.8),
 time-averaged over the window and divided by F_eff (summary keys fluid_force_x_mean,
 solid_force_x_mean).  Probe A, F = 0.5, L = 64.
 

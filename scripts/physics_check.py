@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Physics check of the many-particle methods (SPEC section 6): C_D / C_D^(1) against
+"""Physics check of the many-particle methods (docs/physics.md §6.5): C_D / C_D^(1) against
 the area fraction for FPD and RD at L = 64, F = 0.5.
 
 Each point is an ordinary case directory under WORKDIR (default ``physics_check/``),
@@ -7,7 +7,7 @@ run through the command line's code path, so interrupted points resume from thei
 checkpoints.  A point is extended (``[run] t_end`` raised, the run resumed) until the
 probe has travelled at least ``--travel`` box lengths in the averaging window (after
 the discarded start transient), or is stuck.  Expect FPD to rise much more steeply
-than RD as phi grows (SPEC section 6).  Runtime: RD seconds a point, FPD minutes
+than RD as phi grows (docs/physics.md §6.5).  Runtime: RD seconds a point, FPD minutes
 (longest near jamming).  Run:
 
     python scripts/physics_check.py [--phi 0.3 0.5 ...] [--methods fpd rd] [--workdir DIR]

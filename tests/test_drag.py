@@ -1,4 +1,4 @@
-"""Single-particle drag against Hasimoto / Sangani-Acrivos (SPEC section 6)."""
+"""Single-particle drag against Hasimoto / Sangani-Acrivos (docs/physics.md §6.1)."""
 import math
 
 import numpy as np
@@ -39,7 +39,7 @@ def check_hasimoto(tmp_path, Ls, probe):
     runs = [stokes_drag(tmp_path, L, probe) for L in Ls]
     a = runs[0]["a_probe"]
     # the law is for the total force exerted on the fluid, F, over the probe velocity;
-    # the SPEC's C_D = F_eff / V is this times Omega'/Omega (an L-independent factor)
+    # physics.md §5.1's C_D = F_eff / V is this times Omega'/Omega (an L-independent factor)
     C = [r["C_D_hydro"] for r in runs]
     for r in runs:
         assert r["C_D"] == pytest.approx(r["C_D_hydro"] * r["Omega2_probe"] / r["Omega_probe"],

@@ -81,7 +81,7 @@ def test_steady_power_balance_drag_work_equals_viscous_dissipation(tmp_path):
 
 @pytest.mark.parametrize("F,dt", [(5e-4, 200.0), (0.5, 4.0)])
 def test_steady_force_identity_of_a_lone_probe(F, dt):
-    # SPEC section 3's identity with the counter force kept: at steady motion
+    # docs/physics.md §3.4's identity with the counter force kept: at steady motion
     # (M dV/dt = 0) the fluid force on the probe balances the spread drag,
     #   fluid_x = -(Omega'_0/Omega_0) F + (Omega_0/L^2) F
     # (the second term, 0.15 F here, is the uniform -F/L^2 counter force integrated

@@ -1,4 +1,4 @@
-"""The single-particle drag table (SPEC sections 4, 6; fpd_fv.friction): lookup,
+"""The single-particle drag table (docs/physics.md §4.2, §6.1; fpd_fv.friction): lookup,
 extrapolation with the Hasimoto-Sangani-Acrivos law, and the reference drag of a run."""
 import copy
 

@@ -1,4 +1,4 @@
-"""RD (SPEC section 4): exact lone-particle relaxation, second order in dt, dt-independent
+"""RD (docs/physics.md §4): exact lone-particle relaxation, second order in dt, dt-independent
 drag, identity with FPD for one particle, and runs through the command line."""
 import json
 import math
@@ -76,7 +76,7 @@ def test_coefficients_series_and_closed_form_agree():
 
 
 def test_one_particle_follows_exact_relaxation():
-    # V_x(t) = (F_eff/zeta)(1 - exp(-zeta t/M)) (SPEC section 6); the integrator is exact
+    # V_x(t) = (F_eff/zeta)(1 - exp(-zeta t/M)) (docs/physics.md §6.3); the integrator is exact
     # for a constant force, so at the default adaptive dt only round-off remains
     case = rd_case()
     m = RD(case, [[32.0, 32.0]], [8.96])
@@ -134,7 +134,7 @@ def test_drag_does_not_depend_on_dt(tmp_path):
 
 
 def test_lone_particle_same_terminal_velocity_as_fpd(tmp_path):
-    # SPEC section 4: zeta is the FPD single-particle drag, so a lone particle moves the
+    # docs/physics.md §4.2: zeta is the FPD single-particle drag, so a lone particle moves the
     # same in both methods; checks the shipped table against the FPD of this version
     (tmp_path / "fpd").mkdir()
     (tmp_path / "rd").mkdir()

@@ -1,6 +1,6 @@
 """Analysis of fpd_fv output: plain numpy/xarray/scipy/matplotlib, never imports the
 solver (no Numba).  ``open_run(case_dir)`` gives the run's datasets;
-``analyze(case_dir)`` (``fpd_fv analyze CASE_DIR``) computes every SPEC section 5
+``analyze(case_dir)`` (``fpd_fv analyze CASE_DIR``) computes every docs/physics.md §5
 quantity and writes ``analysis.nc``, figures and the summary entry."""
 __all__ = ["DragResult", "SteadyDrag", "drag_coefficient", "steady_drag", "Run",
            "open_run", "blocking", "mser", "power_spectrum", "uniform_velocity",

@@ -1,4 +1,4 @@
-"""Pair forces of a snapshot for force-chain pictures (SPEC 2, 5.9), in numpy.
+"""Pair forces of a snapshot for force-chain pictures (docs/physics.md §2.2, §5.9), in numpy.
 
 U(R) = epsilon (sigma_ij / R)^36, sigma_ij = a_i + a_j, cut at R = cutoff sigma_ij;
 the force on i from j is F^ij = -dU/dR R^ij/R = 36 U / R^2 R^ij with

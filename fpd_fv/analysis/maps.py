@@ -1,4 +1,4 @@
-"""Probe-frame maps from the run files (SPEC 5.3-5.7); numpy/xarray only.
+"""Probe-frame maps from the run files (docs/physics.md §5.3-5.7); numpy/xarray only.
 
 All maps are centred on the probe (host positions relative to R_0, minimum image)
 with the drag along +x.  ``means.nc`` holds sums and counts
@@ -8,9 +8,9 @@ with the drag along +x.  ``means.nc`` holds sums and counts
   with n_0 = (N - 1)/L^2; area density = sum pi a_i^2 / (n_samples b^2);
 * mean flow <v/V_p>, and delta v(r) = [<|v/V_p - <v/V_p>|^2>]^1/2 (both components);
 * G_p(r) = sum sigma^0 sigma^i/|sigma^0|^2 over hosts in the bin / number of those
-  hosts: the mean of the SPEC 5.5 summand *given* a host at r, so that fully
-  correlated stresses give 1; SPEC's delta-normalised density is G_p(r) n(r);
-* G_u(r; dt) (SPEC 5.6), computed here from ``particles.nc`` with the same
+  hosts: the mean of the §5.5 summand *given* a host at r, so that fully
+  correlated stresses give 1; physics.md §5.5's delta-normalised density is G_p(r) n(r);
+* G_u(r; dt) (docs/physics.md §5.6), computed here from ``particles.nc`` with the same
   conditional normalisation (a rigid translation of every particle gives 1 wherever
   there are hosts).  The lag is given as a probe travel dl_p = V_p dt in units of
   a_p and realised as the nearest record spacing.

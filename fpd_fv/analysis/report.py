@@ -1,4 +1,4 @@
-"""``fpd_fv analyze CASE_DIR``: every SPEC section 5 quantity of one run.
+"""``fpd_fv analyze CASE_DIR``: every quantity of docs/physics.md §5 for one run.
 
 Reads only the run's files (:func:`fpd_fv.analysis.open_run`); writes
 ``output/analysis.nc`` (CF-1.11), PNG figures in ``output/figures/`` and adds an

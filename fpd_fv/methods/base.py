@@ -21,7 +21,7 @@ lone probe, and ``table`` the single-particle drag table
 State every method keeps: ``t`` [tau], ``nstep``, ``pos`` (N, 2, unwrapped), ``vel``
 (N, 2), ``N``, ``L``, ``radius``, ``interactions``; the drive ``F``, the probe's shape
 factors ``Omega0`` = sum phi_0, ``Omega0p`` = sum phi_0^2 and the effective force
-``F_eff = (Omega0p / Omega0) F`` (SPEC section 3; the force whose ratio to the probe
+``F_eff = (Omega0p / Omega0) F`` (docs/physics.md §3.3; the force whose ratio to the probe
 velocity is C_D).
 """
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Fluid Particle Dynamics (Tanaka & Araki, PRL 85, 1338 (2000)); SPEC section 3.
+"""Fluid Particle Dynamics (Tanaka & Araki, PRL 85, 1338 (2000)); docs/physics.md §3.
 
 Equations (lattice units: spacing 1, rho, eta_s; time rho/eta_s)::
 
@@ -20,7 +20,7 @@ Total momentum: every flux-form stencil sums to zero over the periodic lattice, 
 spread forces sum to F_i exactly and the counter force cancels F, the solver fixes
 the uniform modes exactly; so sum(u), sum(v) stay at their initial zero to round-off.
 
-Probe force decomposition (SPEC section 3 identity, discrete): the fluid force is
+Probe force decomposition (docs/physics.md §3.4 identity, discrete): the fluid force is
 ``sum_faces phi_0 (D[eta] v* - grad p^{n+1})`` (the stress that acted in the step),
 the solid force ``(Omega'_0 / Omega_0) F_0^p`` with face sums.
 """

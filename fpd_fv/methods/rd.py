@@ -1,4 +1,4 @@
-"""Relaxation dynamics (RD): inertia, Stokes friction, no fluid; SPEC section 4.
+"""Relaxation dynamics (RD): inertia, Stokes friction, no fluid; docs/physics.md §4.
 
 Equation of motion of particle i (lattice units; no counter force, no rotation)::
 
@@ -7,7 +7,7 @@ Equation of motion of particle i (lattice units; no counter force, no rotation):
 
 with M_i = rho Omega_i [mass per length], Omega_i = sum phi_i, Omega'_i = sum phi_i^2 on
 the unit lattice (:func:`fpd_fv.profile.shape_factors`, the values FPD uses), F_i^p the
-soft-core pair force (SPEC section 2), zeta_i [force / velocity] the single-particle FPD
+soft-core pair force (docs/physics.md §2.2), zeta_i [force / velocity] the single-particle FPD
 drag C_D^(1)(L, a_i) of the single-particle drag table (:mod:`fpd_fv.friction`), which
 the run hands to the method, or the case's ``[rd] zeta_A``, ``zeta_B``.
 

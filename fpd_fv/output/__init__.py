@@ -1,4 +1,4 @@
-"""Self-describing run output (SPEC section 5), one module a job.
+"""Self-describing run output (docs/physics.md §5), one module a job.
 
 - :mod:`~fpd_fv.output.run_output`: :class:`RunOutput`, the file layouts of one run
   (probe.nc, particles.nc, fields.nc, means.nc), resume by record counts;

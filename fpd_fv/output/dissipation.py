@@ -1,4 +1,4 @@
-"""Viscous and solvent dissipation densities of the MAC fields (SPEC 5.7)."""
+"""Viscous and solvent dissipation densities of the MAC fields (docs/physics.md §5.7)."""
 from __future__ import annotations
 
 import numpy as np
@@ -11,7 +11,7 @@ def dissipation_fields(u, v, eta_c, eta_n, sumphi_c, eta_s, eta_p):
 
     viscous: 1/2 eta Gamma:Gamma with the local eta (``operators.
     dissipation_faces_to_center``; its lattice sum is the power of the viscous
-    stress).  solvent (SPEC 5.7): 1/2 eta_s Gamma:Gamma in the fluid, i.e. the same
+    stress).  solvent (docs/physics.md §5.7): 1/2 eta_s Gamma:Gamma in the fluid, i.e. the same
     stencil with eta replaced by eta_s (1 - sum phi) at centres and nodes (sum phi at
     nodes from eta_n = eta_s + (eta_p - eta_s) sum phi).
     """

@@ -1,4 +1,4 @@
-"""Probe-frame accumulators (SPEC sections 5.3-5.7): sums and counts, written to means.nc.
+"""Probe-frame accumulators (docs/physics.md §5.3-5.7): sums and counts, written to means.nc.
 
 ``means.nc`` is replaced atomically at every flush of the run's output and its
 previous version kept as ``.means.prev.nc`` (:data:`MEANS_PREV`), so the state that
@@ -33,7 +33,7 @@ def default_bins(L: int) -> int:
 
 
 class ProbeFrameMeans:
-    """Time-average accumulators in the probe's frame (SPEC section 5.3-5.7).
+    """Time-average accumulators in the probe's frame (docs/physics.md §5.3-5.7).
 
     Every map is centred on the probe R_0 (host positions relative to it, minimum
     image) with the drag along +x.  Particle maps use ``n_bins`` square bins a side
@@ -55,7 +55,7 @@ class ProbeFrameMeans:
       ``n_stress`` counts those samples);
     * FPD (``u, v`` given): ``flow_u_sum, flow_v_sum, flow_uu_sum, flow_vv_sum,
       flow_uv_sum`` of the velocity averaged to cell centres (two-point averages);
-      with ``eta_c, eta_n, sumphi_c`` also ``dissipation_sum`` (the SPEC 5.7
+      with ``eta_c, eta_n, sumphi_c`` also ``dissipation_sum`` (the docs/physics.md §5.7
       solvent dissipation density at centres) and the totals
       ``dissipation_total_sum``, ``dissipation_total_sqsum``,
       ``viscous_dissipation_total_sum`` (local-viscosity form).

@@ -1,4 +1,4 @@
-"""The file layouts of one run: CF-1.11 / SGRID-0.3 netCDF writers (SPEC section 5).
+"""The file layouts of one run: CF-1.11 / SGRID-0.3 netCDF writers (docs/physics.md §5).
 
 One :class:`RunOutput` per run writes into the case's ``output/`` directory:
 
@@ -25,7 +25,7 @@ One :class:`RunOutput` per run writes into the case's ``output/`` directory:
     in the code's ``[i, j]`` order): ``u, v, p, sumphi, eta`` (centres), ``eta_node``,
     ``vorticity`` (nodes), ``dissipation`` (1/2 eta Gamma:Gamma with the local
     viscosity; its lattice sum is the power the viscous stress dissipates) and
-    ``dissipation_solvent`` (SPEC 5.7: 1/2 eta_s Gamma:Gamma weighted by the fluid
+    ``dissipation_solvent`` (docs/physics.md §5.7: 1/2 eta_s Gamma:Gamma weighted by the fluid
     fraction 1 - sum phi), with the lattice sums ``dissipation_total`` and
     ``dissipation_solvent_total`` per snapshot (float64).
 ``means.nc``
@@ -256,7 +256,7 @@ class RunOutput:
                 ("dissipation", "face", "viscous dissipation density 1/2 eta "
                  "Gamma:Gamma with the local viscosity"),
                 ("dissipation_solvent", "face", "solvent dissipation density 1/2 eta_s "
-                 "Gamma:Gamma (1 - sum phi) (SPEC 5.7)")):
+                 "Gamma:Gamma (1 - sum phi) (docs/physics.md §5.7)")):
             variable(ds, name, "f4", dims[loc], ln, chunks=ch, location=loc, grid="grid",
                  mesh="grid")
         variable(ds, "dissipation_total", "f8", ("t",), "lattice sum of dissipation",
