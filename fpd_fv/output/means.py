@@ -167,6 +167,12 @@ class ProbeFrameMeans:
             ds.setncatts({k: attr_value(v) for k, v in attrs.items()})
             ds.n_bins = nb
             ds.bin_width = self.bin
+            ds.contents = ("sums over samples and sample counts, not means (runs and "
+                           "pieces of runs combine by adding); maps in (Y, X) order")
+            ds.means_variables = ("the means are in analysis.nc, written by fpd_fv "
+                                  "analyze: number_density, relative_density, "
+                                  "area_density, G_p, flow_u, flow_v, flow_dv, "
+                                  "dissipation (fpd_fv.analysis.maps computes them)")
             ds.createDimension("species", 2)
             ds.createDimension("x_bin", nb)
             ds.createDimension("y_bin", nb)
@@ -175,11 +181,14 @@ class ProbeFrameMeans:
             b = -0.5 * L + (np.arange(nb) + 0.5) * self.bin
             c = np.arange(L) - L // 2 + 0.5
             for name, vals, what in (("x_bin", b, "x"), ("y_bin", b, "y")):
-                variable(ds, name, "f8", (name,), f"{what} of the bin centre relative to "
-                     "the probe (drag along +x)")[:] = vals
+                variable(ds, name, "f8", (name,), f"{what} from the probe",
+                         lattice_units="l", comment=f"{what} of the bin centre relative "
+                         f"to the probe (drag along +x); {LATTICE}")[:] = vals
             for name, vals, what in (("x_rel", c, "x"), ("y_rel", c, "y")):
-                variable(ds, name, "f8", (name,), f"{what} of the lattice cell centre "
-                     "relative to the probe (nearest lattice shift, error <= 1/2)")[:] = vals
+                variable(ds, name, "f8", (name,), f"{what} from the probe",
+                         lattice_units="l", comment=f"{what} of the lattice cell centre "
+                         "relative to the probe (nearest lattice shift, error <= 1/2); "
+                         f"{LATTICE}")[:] = vals
             sp = ds.createVariable("species", "i1", ("species",), fill_value=False)
             sp.long_name = "host species"
             sp.flag_values = np.array([0, 1], dtype=np.int8)
@@ -203,13 +212,13 @@ class ProbeFrameMeans:
                 variable(ds, name, dt, (), ln, comment=cnt if name.startswith("n_") else LATTICE)
                 ds[name].assignValue(getattr(self, name))
             maps = {
-                "host_count": (("species", "x_bin", "y_bin"),
+                "host_count": (("species", "y_bin", "x_bin"),
                                "sum over samples of the number of hosts in the bin"),
-                "host_area": (("x_bin", "y_bin"),
+                "host_area": (("y_bin", "x_bin"),
                               "sum over samples of the host areas pi a_i^2 in the bin"),
-                "gp_sum": (("x_bin", "y_bin"), "sum over samples and hosts in the bin of "
+                "gp_sum": (("y_bin", "x_bin"), "sum over samples and hosts in the bin of "
                            "sigma^0_aa sigma^i_aa / (sigma^0_aa)^2"),
-                "gp_count": (("x_bin", "y_bin"), "number of terms in gp_sum"),
+                "gp_count": (("y_bin", "x_bin"), "number of terms in gp_sum"),
             }
             flow = {
                 "flow_u_sum": "sum over samples of the x velocity at cell centres",
@@ -221,9 +230,11 @@ class ProbeFrameMeans:
                                    "1/2 eta_s Gamma:Gamma (1 - sum phi)",
             }
             for name, (dims, ln) in maps.items():
-                variable(ds, name, "f8", dims, ln)[:] = getattr(self, name)
+                # the accumulators are [.., ix, iy]; the file holds (.., Y, X)
+                variable(ds, name, "f8", dims, ln)[:] = \
+                    np.swapaxes(getattr(self, name), -1, -2)
             for name, ln in flow.items():
-                variable(ds, name, "f8", ("x_rel", "y_rel"), ln)[:] = getattr(self, name)
+                variable(ds, name, "f8", ("y_rel", "x_rel"), ln)[:] = getattr(self, name).T
         if path.exists():
             os.replace(path, path.with_name(MEANS_PREV))
         os.replace(tmp, path)
@@ -234,7 +245,10 @@ class ProbeFrameMeans:
             if int(ds.n_bins) != self.n_bins:
                 raise ValueError(f"{path}: n_bins {ds.n_bins} != {self.n_bins}")
             for name in self.MAP_KEYS + self.FLOW_KEYS + self.DISS_KEYS:
-                setattr(self, name, np.array(ds[name][...], dtype=np.float64))
+                a = np.array(ds[name][...], dtype=np.float64)
+                if ds[name].dimensions[-1] in ("x_bin", "x_rel"):  # (Y, X) on disk
+                    a = np.swapaxes(a, -1, -2)
+                setattr(self, name, np.ascontiguousarray(a))
             for name in self.SCALARS:
                 val = ds[name][...].item()
                 setattr(self, name, int(val) if name.startswith("n_") else float(val))
