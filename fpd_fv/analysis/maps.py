@@ -54,16 +54,19 @@ def density_maps(means: xr.Dataset, L: int, n_hosts: int) -> xr.Dataset:
     nd = cnt / area
     n0 = n_hosts / float(L * L)
     out = xr.Dataset({
-        "number_density": nd.assign_attrs(long_name="host number density around the "
-                                          "probe", units="1"),
+        "number_density": nd.assign_attrs(long_name="host number density", units="1",
+                                          lattice_units="1/l^2",
+                                          comment="hosts per area around the probe"),
         "relative_density": (nd / n0 if n0 > 0 else nd * np.nan).assign_attrs(
-            long_name="host number density relative to its mean (N-1)/L^2", units="1"),
+            long_name="n / n_0", units="1",
+            comment="host number density relative to its mean n_0 = (N-1)/L^2"),
         "area_density": (means["host_area"] / area).assign_attrs(
-            long_name="host area density (sum pi a_i^2 per area)", units="1"),
+            long_name="host area fraction", units="1",
+            comment="host area density: sum pi a_i^2 per area"),
         "number_density_A": (means["host_count"].isel(species=0, drop=True) / area).assign_attrs(
-            long_name="species A host number density", units="1"),
+            long_name="A host number density", units="1", lattice_units="1/l^2"),
         "number_density_B": (means["host_count"].isel(species=1, drop=True) / area).assign_attrs(
-            long_name="species B host number density", units="1"),
+            long_name="B host number density", units="1", lattice_units="1/l^2"),
     })
     return out
 
@@ -78,10 +81,13 @@ def flow_maps(means: xr.Dataset, V_p: float) -> xr.Dataset | None:
     var = (means["flow_uu_sum"] / n - mu * mu) + (means["flow_vv_sum"] / n - mv * mv)
     dv = np.sqrt(var.clip(min=0.0))
     return xr.Dataset({
-        "flow_u": (mu / V_p).assign_attrs(long_name="mean x velocity / V_p", units="1"),
-        "flow_v": (mv / V_p).assign_attrs(long_name="mean y velocity / V_p", units="1"),
+        "flow_u": (mu / V_p).assign_attrs(long_name="<u> / V_p", units="1",
+                                          comment="mean x velocity over V_p, probe frame"),
+        "flow_v": (mv / V_p).assign_attrs(long_name="<v> / V_p", units="1",
+                                          comment="mean y velocity over V_p, probe frame"),
         "flow_dv": (dv / V_p).assign_attrs(
-            long_name="rms deviation of v/V_p from its mean, both components", units="1"),
+            long_name="delta v / V_p", units="1",
+            comment="rms deviation of the velocity / V_p from its mean, both components"),
     })
 
 
