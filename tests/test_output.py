@@ -86,16 +86,19 @@ def test_round_trip(tmp_path):
         assert ds.attrs["featureType"] == "trajectory"
         assert pos[:, 0, 0].max() > L  # the unwrapped record really is unwrapped
     with xr.open_dataset(tmp_path / FILES["fields"]) as ds:
-        assert ds["u"].dims == ("t", "x_node", "y_center")
-        assert ds["v"].dims == ("t", "x_center", "y_node")
+        assert ds["u"].dims == ("t", "y_center", "x_node")  # CF order T, Y, X
+        assert ds["v"].dims == ("t", "y_node", "x_center")
         assert ds["u"].attrs["location"] == "edge1" and ds["p"].attrs["location"] == "face"
         assert ds["grid"].attrs["cf_role"] == "grid_topology"
         u = np.array([a[1] for a in flds])
         v = np.array([a[2] for a in flds])
-        np.testing.assert_array_equal(ds["u"].values, u.astype(np.float32))
+        # the solver's [i, j] arrays, read back in (x, y) order by dimension name
+        np.testing.assert_array_equal(ds["u"].transpose("t", "x_node", "y_center").values,
+                                      u.astype(np.float32))
         # vorticity at nodes: numpy twin of d_x v - d_y u
         w = (v - np.roll(v, 1, axis=1)) - (u - np.roll(u, 1, axis=2))
-        np.testing.assert_allclose(ds["vorticity"].values, w, rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(ds["vorticity"].transpose("t", "x_node", "y_node").values,
+                                   w, rtol=1e-5, atol=1e-7)
         np.testing.assert_allclose(ds["dissipation_total"].values,
                                    ds["dissipation"].values.sum(axis=(1, 2)), rtol=1e-5)
         assert np.all(ds["dissipation_solvent"].values <= ds["dissipation"].values + 1e-7)

@@ -1,4 +1,13 @@
-"""Open the files of a run as xarray Datasets (never imports the solver)."""
+"""Open the files of a run as xarray Datasets (never imports the solver).
+
+The files store lattice-unit numbers with the CF-valid ``units = "1"`` and the lattice
+unit in ``lattice_units`` (see :mod:`fpd_fv.output.netcdf`).  :func:`open_run` shows
+the lattice unit: it sets ``units`` to ``lattice_units`` on every variable that has
+one and keeps the file's value as ``units_cf``, so that xarray's plot labels read
+"probe x [l]", "time [tau]" (tau = rho l^2/eta_s) rather than "[1]".  Maps and
+snapshots are stored (T, Y, X), so ``ds.var.plot()`` puts x, the drag direction,
+on the horizontal axis.
+"""
 from __future__ import annotations
 
 import json
@@ -7,7 +16,7 @@ from pathlib import Path
 
 import xarray as xr
 
-__all__ = ["Run", "open_run", "output_dir"]
+__all__ = ["Run", "open_run", "output_dir", "show_lattice_units"]
 
 _FILES = ("probe", "particles", "fields", "means")
 
@@ -89,9 +98,21 @@ class Run:
         return False
 
 
+def show_lattice_units(ds: xr.Dataset) -> xr.Dataset:
+    """Set ``units`` to ``lattice_units`` where a variable has one (in place; the CF
+    value is kept as ``units_cf``); returns ``ds``."""
+    for var in ds.variables.values():
+        a = var.attrs
+        if "lattice_units" in a and a.get("units", "1") == "1":
+            a["units_cf"] = a.get("units", "1")
+            a["units"] = a["lattice_units"]
+    return ds
+
+
 def open_run(case_dir) -> Run:
     """Open ``probe.nc``, ``particles.nc``, ``fields.nc``, ``means.nc`` and
-    ``summary.json`` of a run (``case_dir`` or its ``output/``)."""
+    ``summary.json`` of a run (``case_dir`` or its ``output/``), with the lattice
+    units shown (:func:`show_lattice_units`)."""
     out = output_dir(case_dir)
     if not (out / "probe.nc").exists():
         raise FileNotFoundError(f"no probe.nc in {out}")
@@ -99,7 +120,7 @@ def open_run(case_dir) -> Run:
     for name in _FILES:
         p = out / f"{name}.nc"
         if p.exists():
-            setattr(run, name, xr.open_dataset(p))
+            setattr(run, name, show_lattice_units(xr.open_dataset(p)))
     s = out / "summary.json"
     if s.exists():
         run.summary = json.loads(s.read_text(encoding="utf-8"))

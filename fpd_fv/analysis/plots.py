@@ -2,7 +2,8 @@
 
 Perceptually uniform colour maps: viridis / magma / cividis for magnitudes and
 Crameri's diverging "vanimo" for signed correlations.  Lengths in units of the probe
-radius a_p, the probe at the origin, drag along +x.
+radius a_p, the probe at the origin, drag along +x (horizontal).  Maps arrive in the
+files' (Y, X) order (rows y, columns x), as ``pcolormesh`` wants them.
 """
 from __future__ import annotations
 
@@ -42,7 +43,7 @@ def _map(ax, fig, x, y, a, label, cmap=SEQ, vmin=None, vmax=None, sym=False, nor
     if sym:
         m = np.nanmax(np.abs(a)) if np.isfinite(a).any() else 1.0
         vmin, vmax = -m, m
-    im = ax.pcolormesh(x, y, a.T, cmap=cmap, vmin=vmin if norm is None else None,
+    im = ax.pcolormesh(x, y, a, cmap=cmap, vmin=vmin if norm is None else None,
                        vmax=vmax if norm is None else None, norm=norm, shading="nearest")
     ax.set_aspect("equal")
     ax.set_xlabel(r"$x / a_p$  (drag along $+x$)")
@@ -115,7 +116,7 @@ def make_figures(outdir, ds, run, res, chain=None) -> list[Path]:
         fig, axs = plt.subplots(1, 2, figsize=(11, 4.6), layout="constrained")
         _map(axs[0], fig, xr_, yr_, np.hypot(u, v), r"$|\langle v\rangle| / \bar V_p$")
         s = max(1, len(xr_) // 128)
-        axs[0].streamplot(xr_[::s], yr_[::s], u[::s, ::s].T, v[::s, ::s].T, color="w",
+        axs[0].streamplot(xr_[::s], yr_[::s], u[::s, ::s], v[::s, ::s], color="w",
                           density=1.2, linewidth=0.5, arrowsize=0.6)
         axs[0].set_xlim(xr_[0], xr_[-1]); axs[0].set_ylim(yr_[0], yr_[-1])
         axs[0].set_title("mean flow in the probe frame")

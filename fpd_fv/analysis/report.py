@@ -37,7 +37,16 @@ __all__ = ["analyze", "main", "DEFAULT_LAGS"]
 #: probe travel dl_p / a_p of the displacement correlations (the study's values)
 DEFAULT_LAGS = (0.625, 15.6)
 MAX_SERIES = 1 << 16
-LAT = "lattice units (spacing 1, time rho l^2/eta_s)"
+LAT = "lattice units (spacing l = 1, time tau = rho l^2/eta_s)"
+
+
+def _cf(attrs) -> dict:
+    """Attributes for the file: the CF ``units`` back where open_run showed the
+    lattice unit (:func:`fpd_fv.analysis.io.show_lattice_units`)."""
+    d = dict(attrs)
+    if "units_cf" in d:
+        d["units"] = d.pop("units_cf")
+    return d
 
 
 def _window_mean(t, dt, y, t0):
@@ -93,21 +102,27 @@ def _analyze(run, lags, transient, figures):
     tc, Vs, h = uniform_velocity(t, x, n=min(MAX_SERIES, 1 << max(1, math.ceil(
         math.log2(max(len(t) - 1, 2))))))
     Vref = V if moving else 1.0
-    coords["t_series"] = ("t_series", tc, {"long_name": "simulation time (interval "
-                          "midpoints)", "units": "1", "comment": LAT})
+    coords["t_series"] = ("t_series", tc, {"long_name": "time", "units": "1",
+                          "lattice_units": "tau",
+                          "comment": "interval midpoints; " + LAT})
     data["V_series"] = (("t_series",), Vs / Vref, {
-        "long_name": "probe x velocity averaged over equal intervals / V_mean"
-        if moving else "probe x velocity averaged over equal intervals", "units": "1"})
+        "long_name": "V_px / V_mean" if moving else "V_px", "units": "1",
+        "comment": "probe x velocity averaged over equal intervals"
+                   + (", over its steady mean" if moving else ""),
+        **({} if moving else {"lattice_units": "l/tau"})})
     if moving:
         tw, Vw, hw = uniform_velocity(t, x, drag.t_start, t[-1])
         f, S = power_spectrum(Vw / V, hw)
         coords["frequency"] = ("frequency", f, {"long_name": "frequency", "units": "1",
+                                                "lattice_units": "1/tau",
                                                 "comment": "cycles per unit time, " + LAT})
         coords["frequency_tau_p"] = ("frequency", f * tau_p,
-                                     {"long_name": "frequency times tau_p", "units": "1"})
+                                     {"long_name": "f tau_p", "units": "1",
+                                      "comment": "frequency times tau_p = a_p/V_mean"})
         data["psd"] = (("frequency",), S / tau_p, {
-            "long_name": "one-sided power spectral density of V_px/V_mean, in units of "
-                         "tau_p (integrates over f tau_p to the variance)", "units": "1"})
+            "long_name": "PSD of V_px/V_mean", "units": "1",
+            "comment": "one-sided power spectral density of V_px/V_mean, in units of "
+                       "tau_p (integrates over f tau_p to the variance)"})
         k = int(np.argmax(S[1:]) + 1) if len(S) > 1 else 0
         res["spectrum_peak_f_tau_p"] = float(f[k] * tau_p)
 
@@ -122,28 +137,35 @@ def _analyze(run, lags, transient, figures):
     m = run.means
     if m is not None and int(m["n_samples"]) > 0:
         res["map_samples"] = int(m["n_samples"])
-        coords["x_bin"] = ("x_bin", m["x_bin"].values, dict(m["x_bin"].attrs))
-        coords["y_bin"] = ("y_bin", m["y_bin"].values, dict(m["y_bin"].attrs))
+        coords["x_bin"] = ("x_bin", m["x_bin"].values, _cf(m["x_bin"].attrs))
+        coords["y_bin"] = ("y_bin", m["y_bin"].values, _cf(m["y_bin"].attrs))
         dm = density_maps(m, L, N - 1)
+        yx = ("y_bin", "x_bin")  # CF order (Y, X): .plot() puts the drag direction x across
         for name in dm.data_vars:
-            data[name] = (("x_bin", "y_bin"), dm[name].values, dict(dm[name].attrs))
+            data[name] = (yx, dm[name].transpose(*yx).values, dict(dm[name].attrs))
         g = gp_map(m)
-        data["G_p"] = (("x_bin", "y_bin"), g.values, dict(g.attrs))
+        # a short label for plots; the definition (maps.gp_map's long_name) as comment
+        data["G_p"] = (yx, g.transpose(*yx).values,
+                       {**g.attrs, "long_name": "G_p", "comment": g.attrs.get("long_name", "")})
         if moving:
             fm = flow_maps(m, V)
             if fm is not None:
-                coords["x_rel"] = ("x_rel", m["x_rel"].values, dict(m["x_rel"].attrs))
-                coords["y_rel"] = ("y_rel", m["y_rel"].values, dict(m["y_rel"].attrs))
+                coords["x_rel"] = ("x_rel", m["x_rel"].values, _cf(m["x_rel"].attrs))
+                coords["y_rel"] = ("y_rel", m["y_rel"].values, _cf(m["y_rel"].attrs))
                 for name in fm.data_vars:
-                    data[name] = (("x_rel", "y_rel"), fm[name].values, dict(fm[name].attrs))
+                    data[name] = (("y_rel", "x_rel"),
+                                  fm[name].transpose("y_rel", "x_rel").values,
+                                  dict(fm[name].attrs))
         ds_ = dissipation_summary(m)
         if ds_ is not None:
             dmap, tot, std, visc = ds_
-            coords.setdefault("x_rel", ("x_rel", m["x_rel"].values, dict(m["x_rel"].attrs)))
-            coords.setdefault("y_rel", ("y_rel", m["y_rel"].values, dict(m["y_rel"].attrs)))
-            data["dissipation"] = (("x_rel", "y_rel"), dmap.values, {
-                "long_name": "mean solvent dissipation density 1/2 eta_s Gamma:Gamma in "
-                             "the fluid, probe frame", "units": "1", "comment": LAT})
+            coords.setdefault("x_rel", ("x_rel", m["x_rel"].values, _cf(m["x_rel"].attrs)))
+            coords.setdefault("y_rel", ("y_rel", m["y_rel"].values, _cf(m["y_rel"].attrs)))
+            data["dissipation"] = (("y_rel", "x_rel"), dmap.transpose("y_rel", "x_rel").values, {
+                "long_name": "solvent dissipation", "units": "1",
+                "lattice_units": "eta_s/tau^2",
+                "comment": "mean solvent dissipation density 1/2 eta_s Gamma:Gamma in "
+                           "the fluid, probe frame (docs/physics.md §5.7); " + LAT})
             res["dissipation_total"] = tot
             res["dissipation_total_std"] = std
             res["viscous_dissipation_total"] = visc
@@ -157,21 +179,27 @@ def _analyze(run, lags, transient, figures):
         nb = int(m.attrs["n_bins"]) if m is not None else int(min(L, 256))
         if "x_bin" not in coords:
             b = -0.5 * L + (np.arange(nb) + 0.5) * L / nb
-            coords["x_bin"] = ("x_bin", b, {"long_name": "x of the bin centre relative to "
-                               "the probe", "units": "1"})
-            coords["y_bin"] = ("y_bin", b, {"long_name": "y of the bin centre relative to "
-                               "the probe", "units": "1"})
+            coords["x_bin"] = ("x_bin", b, {"long_name": "x from the probe", "units": "1",
+                               "lattice_units": "l", "comment": "x of the bin centre "
+                               "relative to the probe (drag along +x); " + LAT})
+            coords["y_bin"] = ("y_bin", b, {"long_name": "y from the probe", "units": "1",
+                               "lattice_units": "l", "comment": "y of the bin centre "
+                               "relative to the probe; " + LAT})
         lag_t = [lg * ap / V for lg in lags]
         G, C, used = displacement_correlation(
             pt["t"].values, pt["x_unwrapped"].values, pt["y_unwrapped"].values,
             pt["x"].values, pt["y"].values, L, lag_t, nb, t_start=drag.t_start)
         coords["lag"] = ("lag", np.asarray(lags, dtype=float),
-                         {"long_name": "probe travel dl_p / a_p of the lag", "units": "1"})
-        data["lag_time"] = (("lag",), used, {"long_name": "realised lag (mean over "
-                            "origins; NaN: run too short)", "units": "1", "comment": LAT})
-        data["G_u"] = (("lag", "x_bin", "y_bin"), G, {
-            "long_name": "displacement correlation G_u (mean over hosts in the bin of "
-                         "u_0.u_i/|u_0|^2)", "units": "1"})
+                         {"long_name": "lag as probe travel / a_p", "units": "1",
+                          "comment": "the lag given as the probe travel dl_p/a_p"})
+        data["lag_time"] = (("lag",), used, {"long_name": "realised lag", "units": "1",
+                            "lattice_units": "tau",
+                            "comment": "mean over origins; NaN: the run is too short for "
+                                       "that lag; " + LAT})
+        data["G_u"] = (("lag", "y_bin", "x_bin"), np.swapaxes(G, -1, -2), {
+            "long_name": "G_u", "units": "1",
+            "comment": "displacement correlation (docs/physics.md §5.6): mean over hosts "
+                       "in the bin of u_0.u_i/|u_0|^2"})
         res["G_u_lags_travel"] = [float(u * V / ap) if np.isfinite(u) else None for u in used]
 
     # force-chain snapshot (last particle record; flow from the nearest field snapshot)
@@ -188,8 +216,9 @@ def _analyze(run, lags, transient, figures):
         fl = run.fields
         if fl is not None and fl.sizes.get("t", 0) > 0:
             k = int(np.argmin(np.abs(fl["t"].values - tsnap)))
-            u = fl["u"].isel(t=k).values.astype(float)
-            v = fl["v"].isel(t=k).values.astype(float)
+            # by dimension name: (x, y) arrays whatever the order on disk
+            u = fl["u"].isel(t=k).transpose("x_node", "y_center").values.astype(float)
+            v = fl["v"].isel(t=k).transpose("x_center", "y_node").values.astype(float)
             uc = 0.5 * (u + np.roll(u, -1, axis=0))
             vc = 0.5 * (v + np.roll(v, -1, axis=1))
             flow = (fl["x_center"].values, fl["y_center"].values, uc, vc)

@@ -8,11 +8,20 @@
 - :func:`attr_value`, :func:`case_json`, :func:`case_dict`, :func:`stamp`: global
   attributes.
 
-Spatial and temporal coordinates are in lattice units (spacing 1, time
-rho l^2/eta_s): ``units = "1"`` with a long_name and comment saying so, and no
-``axis`` or ``standard_name`` attribute -- CF reads ``axis = "X"``/``"Y"`` as
-longitude/latitude and ``axis = "T"`` as a calendar time, neither of which a
-dimensionless lattice coordinate is.
+Units.  Everything is in lattice units (spacing l = 1, density rho, solvent viscosity
+eta_s, time tau = rho l^2/eta_s; docs/physics.md §1.2): dimensionless numbers, so
+``units = "1"`` (CF-valid, checker-clean), with the lattice unit of the quantity in
+the attribute ``lattice_units`` (:data:`LU`: ``"l"``, ``"tau"``, ``"l/tau"``, ...).
+:func:`fpd_fv.analysis.open_run` shows ``lattice_units`` as ``units`` (the CF value
+kept as ``units_cf``), so xarray's plot labels read "probe x position [l]"; a plain
+``xarray.open_dataset`` labels them "[1]".  long_names are short (they are xarray's
+axis and colour-bar labels); the details go into ``comment``.  No ``axis`` or
+dimensional ``standard_name``: CF reads ``axis = "X"``/``"Y"`` as longitude/latitude
+and ``axis = "T"`` as a calendar time, and every dimensional CF standard name has an SI
+canonical unit, none of which a lattice-unit number has.
+
+Array order.  Maps and snapshots are stored in the CF order (T, Y, X): the last
+dimension is x, the drag direction, so ``ds.var.plot()`` draws x horizontally.
 """
 from __future__ import annotations
 
@@ -29,15 +38,22 @@ import numpy as np
 from ..files import fsync_dir
 
 __all__ = ["CONVENTIONS", "CONVENTIONS_SGRID", "REFERENCES", "LATTICE", "attr_value",
-           "case_json", "case_dict", "variable", "time_variable", "truncate_records",
+           "LU", "case_json", "case_dict", "variable", "time_variable", "truncate_records",
            "Records", "stamp"]
 
 CONVENTIONS = "CF-1.11"
 CONVENTIONS_SGRID = "CF-1.11 SGRID-0.3"
 REFERENCES = "Tanaka & Araki, Phys. Rev. Lett. 85, 1338 (2000)"
 LATTICE = ("lattice units: spacing l = 1, density rho, solvent viscosity eta_s, "
-           "time rho l^2 / eta_s")
+           "time tau = rho l^2 / eta_s")
 _COMP = dict(zlib=True, complevel=4, shuffle=True)
+
+#: lattice unit of each kind of quantity (the ``lattice_units`` attribute); l the
+#: lattice spacing, tau = rho l^2/eta_s, forces and pressures per unit depth (2D)
+LU = {"length": "l", "time": "tau", "frequency": "1/tau", "velocity": "l/tau",
+      "force": "rho l^3/tau^2", "pressure": "rho l^2/tau^2", "viscosity": "eta_s",
+      "vorticity": "1/tau", "dissipation": "eta_s/tau^2",
+      "dissipation_total": "eta_s l^2/tau^2", "stress": "rho l^4/tau^2"}
 
 
 def attr_value(v):
@@ -84,9 +100,10 @@ def variable(ds, name, dtype, dims, long_name, units="1", comment=LATTICE, chunk
 
 
 def time_variable(ds, chunk):
-    return variable(ds, "t", "f8", ("t",), "simulation time", chunks=(chunk,),
-                comment="time since the drag was switched on, in units of rho l^2 / "
-                        "eta_s (lattice units); strictly increasing")
+    return variable(ds, "t", "f8", ("t",), "time", chunks=(chunk,),
+                    lattice_units=LU["time"],
+                    comment="time since the drag was switched on, in units of tau = "
+                            "rho l^2 / eta_s (lattice units); strictly increasing")
 
 
 def truncate_records(path: Path, n: int) -> None:

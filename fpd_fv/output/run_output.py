@@ -21,18 +21,29 @@ One :class:`RunOutput` per run writes into the case's ``output/`` directory:
     dims ``(x_center, y_center)`` with ``padding: high`` (the periodic grid holds L
     nodes and L cells a side: the last cell lies beyond the last stored node),
     edge1 = x-faces ``(x_node, y_center)`` holding ``u``, edge2 = y-faces
-    ``(x_center, y_node)`` holding ``v``.  Fields (float32, dims ``(t, x_*, y_*)``
-    in the code's ``[i, j]`` order): ``u, v, p, sumphi, eta`` (centres), ``eta_node``,
+    ``(x_center, y_node)`` holding ``v``.  Fields (float32, dims ``(t, y_*, x_*)``,
+    the CF order T, Y, X, so that ``ds.u.isel(t=-1).plot()`` draws the drag direction x
+    horizontally; the solver's ``[i, j]`` arrays are stored transposed, and files
+    written before that order, ``(t, x_*, y_*)``, are still resumed and read by
+    dimension name): ``u, v, p, sumphi, eta`` (centres), ``eta_node``,
     ``vorticity`` (nodes), ``dissipation`` (1/2 eta Gamma:Gamma with the local
     viscosity; its lattice sum is the power the viscous stress dissipates) and
     ``dissipation_solvent`` (docs/physics.md §5.7: 1/2 eta_s Gamma:Gamma weighted by the fluid
     fraction 1 - sum phi), with the lattice sums ``dissipation_total`` and
     ``dissipation_solvent_total`` per snapshot (float64).
 ``means.nc``
-    The probe-frame accumulators of :class:`ProbeFrameMeans` (sums and sample
-    counts, float64), rewritten whole at every :meth:`RunOutput.flush`.
+    The probe-frame accumulators of :class:`ProbeFrameMeans`: *sums* over samples
+    and sample counts (float64), not means, maps in (Y, X) order, rewritten whole at
+    every :meth:`RunOutput.flush`.  ``fpd_fv analyze`` divides them into the means
+    (``analysis.nc``: relative_density, G_p, flow_u, flow_v, flow_dv, dissipation).
+``.means.prev.nc``
+    The previous generation of ``means.nc`` (hidden): the one that matches the last
+    checkpoint if the run dies between a flush and the next checkpoint.  Resume
+    uses it when ``means.nc`` is newer than the checkpoint; safe to delete once the
+    run is finished.
 
-Coordinates and units: see :mod:`fpd_fv.output.netcdf`.
+Coordinates, units (``units = "1"`` plus ``lattice_units``) and array order: see
+:mod:`fpd_fv.output.netcdf`.
 
 Resume: ``RunOutput(..., start=counts)`` with the dict :meth:`RunOutput.counts`
 returned at a checkpoint reopens the files, drops any record beyond those counts (a
@@ -57,7 +68,7 @@ from .. import __version__
 from ..grid import Grid, Loc
 from .dissipation import dissipation_fields
 from .means import MEANS_PREV, ProbeFrameMeans
-from .netcdf import (CONVENTIONS, CONVENTIONS_SGRID, LATTICE, REFERENCES, Records, case_dict,
+from .netcdf import (CONVENTIONS, CONVENTIONS_SGRID, LATTICE, LU, REFERENCES, Records, case_dict,
                      case_json, stamp, time_variable, variable)
 
 __all__ = ["RunOutput", "FILES"]
@@ -66,16 +77,20 @@ FILES = {"probe": "probe.nc", "particles": "particles.nc", "fields": "fields.nc"
          "means": "means.nc"}
 
 
+#: (name, long_name, kind of unit, comment) of probe.nc
 _PROBE_VARS = (
-    ("dt", "time step that ended at t"),
-    ("x", "probe x position (unwrapped)"),
-    ("y", "probe y position (unwrapped)"),
-    ("vx", "probe x velocity"),
-    ("vy", "probe y velocity"),
-    ("fluid_fx", "fluid force on the probe, x component"),
-    ("fluid_fy", "fluid force on the probe, y component"),
-    ("solid_fx", "solid (potential) force on the probe, x component"),
-    ("solid_fy", "solid (potential) force on the probe, y component"),
+    ("dt", "time step", "time", "the time step that ended at t"),
+    ("x", "probe x", "length", "probe x position, unwrapped (drag along +x)"),
+    ("y", "probe y", "length", "probe y position, unwrapped"),
+    ("vx", "probe x velocity", "velocity", None),
+    ("vy", "probe y velocity", "velocity", None),
+    ("fluid_fx", "fluid force x", "force", "fluid force on the probe, x component "
+     "(docs/physics.md §3.4)"),
+    ("fluid_fy", "fluid force y", "force", "fluid force on the probe, y component"),
+    ("solid_fx", "solid force x", "force", "solid (pair-potential) force on the probe, "
+     "x component (docs/physics.md §3.4)"),
+    ("solid_fy", "solid force y", "force", "solid (pair-potential) force on the probe, "
+     "y component"),
 )
 
 
@@ -145,12 +160,16 @@ class RunOutput:
         self._probe = Records(self.outdir / FILES["probe"], self._create_probe,
                                self._attrs(f"fpd_fv probe time series {what}", CONVENTIONS),
                                s("probe"))
-        self._buf = {k: [] for k in ("t",) + tuple(n for n, _ in _PROBE_VARS)}
+        self._buf = {k: [] for k in ("t",) + tuple(v[0] for v in _PROBE_VARS)}
         self._particles = Records(self.outdir / FILES["particles"], self._create_particles,
                                    self._attrs(f"fpd_fv particle trajectories {what}",
                                                CONVENTIONS, featureType="trajectory"),
                                    s("particles"))
         self._fields = None
+        self._fields_xy = False
+        if fields and start is not None and (self.outdir / FILES["fields"]).exists():
+            with netCDF4.Dataset(self.outdir / FILES["fields"], "r") as ds:
+                self._fields_xy = ds["u"].dimensions[1] == "x_node"
         if fields:
             self._fields = Records(self.outdir / FILES["fields"], self._create_fields,
                                     self._attrs(f"fpd_fv field snapshots {what}",
@@ -176,8 +195,9 @@ class RunOutput:
         c = self._probe_chunk
         ds.createDimension("t", None)
         time_variable(ds, c)
-        for name, ln in _PROBE_VARS:
-            variable(ds, name, "f8", ("t",), ln, chunks=(c,))
+        for name, ln, kind, co in _PROBE_VARS:
+            variable(ds, name, "f8", ("t",), ln, chunks=(c,), lattice_units=LU[kind],
+                     comment=LATTICE if co is None else f"{co}; {LATTICE}")
 
     def _create_particles(self, ds):
         N, c = self.N, self._pchunk
@@ -193,24 +213,23 @@ class RunOutput:
         sp.flag_values = np.array([0, 1], dtype=np.int8)
         sp.flag_meanings = "A B"
         sp[:] = self.species
-        variable(ds, "radius", "f8", ("particle",), "particle radius")[:] = self.radius
+        variable(ds, "radius", "f8", ("particle",), "particle radius",
+                 lattice_units=LU["length"])[:] = self.radius
         ch = (c, N)
         co = "t trajectory"
-        variable(ds, "x_unwrapped", "f8", ("t", "particle"), "particle x position, "
-             "unwrapped (continuous across the periodic boundary)", chunks=ch, coordinates=co)
-        variable(ds, "y_unwrapped", "f8", ("t", "particle"), "particle y position, unwrapped",
-             chunks=ch, coordinates=co)
-        variable(ds, "x", "f4", ("t", "particle"), "particle x position in the box [0, L)",
-             chunks=ch, coordinates=co)
-        variable(ds, "y", "f4", ("t", "particle"), "particle y position in the box [0, L)",
-             chunks=ch, coordinates=co)
-        variable(ds, "vx", "f4", ("t", "particle"), "particle x velocity", chunks=ch,
-             coordinates=co)
-        variable(ds, "vy", "f4", ("t", "particle"), "particle y velocity", chunks=ch,
-             coordinates=co)
-        variable(ds, "stress_trace", "f4", ("t", "particle"),
-             "trace sigma^i_aa of the particle stress 1/2 sum_j F^ij_a R^ij_b",
-             chunks=ch, coordinates=co)
+        for name, dtype, ln, kind, what in (
+                ("x_unwrapped", "f8", "x (unwrapped)", "length", "particle x position, "
+                 "unwrapped (continuous across the periodic boundary)"),
+                ("y_unwrapped", "f8", "y (unwrapped)", "length", "particle y position, "
+                 "unwrapped"),
+                ("x", "f4", "x", "length", "particle x position in the box [0, L)"),
+                ("y", "f4", "y", "length", "particle y position in the box [0, L)"),
+                ("vx", "f4", "x velocity", "velocity", "particle x velocity"),
+                ("vy", "f4", "y velocity", "velocity", "particle y velocity"),
+                ("stress_trace", "f4", "stress trace", "stress", "trace sigma^i_aa of the "
+                 "particle stress 1/2 sum_j F^ij_a R^ij_b (docs/physics.md §2.2)")):
+            variable(ds, name, dtype, ("t", "particle"), ln, chunks=ch, coordinates=co,
+                     lattice_units=LU[kind], comment=f"{what}; {LATTICE}")
 
     def _create_fields(self, ds):
         L = self.L
@@ -224,45 +243,61 @@ class RunOutput:
         g.topology_dimension = np.int32(2)
         g.node_dimensions = "x_node y_node"
         g.face_dimensions = "x_center: x_node (padding: high) y_center: y_node (padding: high)"
-        g.edge1_dimensions = "x_node y_center: y_node (padding: high)"
-        g.edge2_dimensions = "x_center: x_node (padding: high) y_node"
+        # every dimension as a "edge_dim: node_dim" pair (x_node: x_node where the
+        # edge dimension is the node dimension): valid SGRID, and the form that
+        # cf-xarray's parser (one "a: b" pair per axis) reads, so ds.cf.axes works
+        g.edge1_dimensions = "x_node: x_node y_center: y_node (padding: high)"
+        g.edge2_dimensions = "x_center: x_node (padding: high) y_node: y_node"
         g.node_coordinates = "x_node y_node"
         g.face_coordinates = "x_center y_center"
         g.edge1_coordinates = "x_node y_center"
         g.edge2_coordinates = "x_center y_node"
         g.comment = ("periodic L x L lattice, spacing 1; nodes (i, j), cell centres "
                      "(i+1/2, j+1/2), edge1 = x-faces (i, j+1/2) holding u, edge2 = "
-                     "y-faces (i+1/2, j) holding v; arrays [t, i, j] with i along x")
+                     "y-faces (i+1/2, j) holding v; arrays [t, j, i] (T, Y, X) with i along x")
         g.assignValue(0)
         grid = Grid(L)  # the coordinates of the four locations, as the solver has them
         x_node, y_node = grid.coords(Loc.NODE)
         x_center, y_center = grid.coords(Loc.CENTER)
-        for name, vals, what in (("x_node", x_node, "x of the cell nodes (and x-faces)"),
-                                 ("y_node", y_node, "y of the cell nodes (and y-faces)"),
-                                 ("x_center", x_center, "x of the cell centres (and y-faces)"),
-                                 ("y_center", y_center, "y of the cell centres (and x-faces)")):
-            variable(ds, name, "f8", (name,), what)[:] = vals
-        dims = {"face": ("t", "x_center", "y_center"), "node": ("t", "x_node", "y_node"),
-                "edge1": ("t", "x_node", "y_center"), "edge2": ("t", "x_center", "y_node")}
+        for name, vals, ln, what in (
+                ("x_node", x_node, "x", "x of the cell nodes (and x-faces)"),
+                ("y_node", y_node, "y", "y of the cell nodes (and y-faces)"),
+                ("x_center", x_center, "x", "x of the cell centres (and y-faces)"),
+                ("y_center", y_center, "y", "y of the cell centres (and x-faces)")):
+            variable(ds, name, "f8", (name,), ln, lattice_units=LU["length"],
+                     comment=f"{what}; {LATTICE}")[:] = vals
+        dims = {"face": ("t", "y_center", "x_center"), "node": ("t", "y_node", "x_node"),
+                "edge1": ("t", "y_center", "x_node"), "edge2": ("t", "y_node", "x_center")}
         ch = (1, L, L)
-        for name, loc, ln in (
-                ("u", "edge1", "x velocity on x-faces"),
-                ("v", "edge2", "y velocity on y-faces"),
-                ("p", "face", "pressure at cell centres"),
-                ("sumphi", "face", "sum_i phi_i at cell centres (particle indicator)"),
-                ("eta", "face", "viscosity at cell centres"),
-                ("eta_node", "node", "viscosity at cell nodes"),
-                ("vorticity", "node", "vorticity d_x v - d_y u at cell nodes"),
-                ("dissipation", "face", "viscous dissipation density 1/2 eta "
-                 "Gamma:Gamma with the local viscosity"),
-                ("dissipation_solvent", "face", "solvent dissipation density 1/2 eta_s "
-                 "Gamma:Gamma (1 - sum phi) (docs/physics.md §5.7)")):
+        for name, loc, ln, kind, what, std in (
+                ("u", "edge1", "x velocity", "velocity", "x velocity on x-faces", None),
+                ("v", "edge2", "y velocity", "velocity", "y velocity on y-faces", None),
+                ("p", "face", "pressure", "pressure", "pressure at cell centres", None),
+                ("sumphi", "face", "particle fraction", None, "sum_i phi_i at cell "
+                 "centres: the fraction of the cell covered by particles "
+                 "(docs/physics.md §3.1)", "area_fraction"),
+                ("eta", "face", "viscosity", "viscosity", "viscosity at cell centres", None),
+                ("eta_node", "node", "viscosity", "viscosity", "viscosity at cell nodes",
+                 None),
+                ("vorticity", "node", "vorticity", "vorticity", "vorticity d_x v - d_y u "
+                 "at cell nodes", None),
+                ("dissipation", "face", "dissipation density", "dissipation",
+                 "viscous dissipation density 1/2 eta Gamma:Gamma with the local viscosity",
+                 None),
+                ("dissipation_solvent", "face", "solvent dissipation density", "dissipation",
+                 "solvent dissipation density 1/2 eta_s Gamma:Gamma (1 - sum phi) "
+                 "(docs/physics.md §5.7)", None)):
+            extra = {} if kind is None else {"lattice_units": LU[kind]}
+            if std:
+                extra["standard_name"] = std
             variable(ds, name, "f4", dims[loc], ln, chunks=ch, location=loc, grid="grid",
-                 mesh="grid")
-        variable(ds, "dissipation_total", "f8", ("t",), "lattice sum of dissipation",
-             chunks=(16,))
-        variable(ds, "dissipation_solvent_total", "f8", ("t",),
-             "lattice sum of dissipation_solvent", chunks=(16,))
+                     mesh="grid", comment=f"{what}; {LATTICE}", **extra)
+        variable(ds, "dissipation_total", "f8", ("t",), "total dissipation", chunks=(16,),
+                 lattice_units=LU["dissipation_total"],
+                 comment=f"lattice sum of dissipation; {LATTICE}")
+        variable(ds, "dissipation_solvent_total", "f8", ("t",), "total solvent dissipation",
+                 chunks=(16,), lattice_units=LU["dissipation_total"],
+                 comment=f"lattice sum of dissipation_solvent; {LATTICE}")
 
     # -- records
 
@@ -321,7 +356,10 @@ class RunOutput:
         for name, a in (("u", u), ("v", v), ("p", p), ("sumphi", sumphi_c), ("eta", eta_c),
                         ("eta_node", eta_n), ("vorticity", w), ("dissipation", d_visc),
                         ("dissipation_solvent", d_solv)):
-            block[name] = np.asarray(a, dtype=np.float32)[None].copy()
+            a = np.asarray(a, dtype=np.float32)
+            # the solver's [i, j] (x, y) arrays go to disk as (y, x); a file begun in
+            # the old (t, x, y) order is continued in that order
+            block[name] = (a if self._fields_xy else a.T)[None].copy()
         block["dissipation_total"] = np.array([float(d_visc.sum())])
         block["dissipation_solvent_total"] = np.array([float(d_solv.sum())])
         rec.add(block)
