@@ -123,7 +123,7 @@ def main(argv=None):
                     kw = {"cmap": "RdBu_r"}
                 if a is None:
                     continue
-                v = a.values.T
+                v = a.transpose("y_bin", "x_bin").values  # rows y, columns x
                 if c == "density" and np.isfinite(v).any():
                     kw.update(vmin=0.0, vmax=max(2.0, float(np.nanpercentile(v, 99))))
                 if kw["cmap"] == "RdBu_r":
@@ -136,13 +136,14 @@ def main(argv=None):
                             ha="center", va="center", fontsize=7, transform=ax.transAxes)
                     continue
                 x, y = d["x_rel"].values / ap_, d["y_rel"].values / ap_
-                u, v_ = d["flow_u"].values.T, d["flow_v"].values.T
+                yx = ("y_rel", "x_rel")  # rows y, columns x, whatever the file's order
+                u, v_ = d["flow_u"].transpose(*yx).values, d["flow_v"].transpose(*yx).values
                 if c == "flow":
                     im = ax.pcolormesh(x, y, np.hypot(u, v_), shading="auto", cmap="magma")
                     ax.streamplot(x, y, u, v_, density=0.8, linewidth=0.4, color="w",
                                   arrowsize=0.5)
                 else:
-                    im = ax.pcolormesh(x, y, d["flow_dv"].values.T, shading="auto",
+                    im = ax.pcolormesh(x, y, d["flow_dv"].transpose(*yx).values, shading="auto",
                                        cmap="magma")
             ax.add_patch(plt.Circle((0, 0), 1.0, fill=False, color="k", lw=0.6))
             ax.set_aspect("equal")
