@@ -97,6 +97,8 @@ def run_command(argv: list[str]) -> int:
 def report(result: RunResult) -> None:
     """The result line of a finished run on stdout, or its one error line on stderr."""
     if result.ok:
+        if result.message:  # "nothing to do: ..."
+            print(f"{PROG}: {result.message}")
         print(_result_line(result.summary, result.summary_path))
     elif result.status == "interrupted" and result.exit_code == 130:
         print(f"{PROG}: {result.message}", file=sys.stderr)

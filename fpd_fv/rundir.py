@@ -7,7 +7,8 @@ decides what happens:
 
 - nothing, or a checkpoint of the same case: the run starts, or resumes;
 - a finished run (summary.json) whose case has a larger ``[run] t_end``: it is
-  extended from its last checkpoint; any other finished run is refused (or deleted
+  extended from its last checkpoint; the same case with the same t_end is done
+  already ("nothing to do", exit 0); any other finished run is refused (or deleted
   first with ``overwrite``);
 - a case directory that another live process runs: refused as busy.
 
@@ -52,7 +53,8 @@ class RunResult:
     SIGTERM: the partial run is kept); "blowup" (non-finite or runaway state);
     "failed" (the run failed: output, or a bug; traceback in run.log).
     ``exit_code``: the code of :mod:`fpd_fv.errors` for it.  ``message``: one line for
-    the user (None when done).  ``summary`` and ``summary_path`` of a finished run.
+    the user (None when done, "nothing to do: ..." when the case had already been run
+    to its t_end).  ``summary`` and ``summary_path`` of a finished run.
     """
 
     status: str
@@ -90,6 +92,10 @@ def run_case_dir(case_dir, overwrite: bool = False, threads: int | None = None) 
     if (outdir / SUMMARY_FILE).exists() and not overwrite:
         # a finished run is extended (not clobbered) when t_end was raised
         extend = _can_extend(outdir, case)
+        if not extend and (done := _already_done(outdir, case)) is not None:
+            # the same case, run to its t_end: not an error (a shell loop goes on)
+            return RunResult("done", EXIT_OK, f"nothing to do: {OUTPUT_DIR}/ already holds "
+                             "this case run to its t_end", done, outdir / SUMMARY_FILE)
         if not extend:
             return _refused(f"{OUTPUT_DIR}/ already holds a finished run; raise [run] t_end "
                             f"to extend it or use --overwrite to start over")
@@ -186,6 +192,20 @@ def _setup_logging(logfile: Path) -> tuple[logging.Logger, list[logging.Handler]
     for h in (to_file, to_console):
         log.addHandler(h)
     return log, [to_file, to_console]
+
+
+def _already_done(outdir: Path, case) -> dict | None:
+    """The summary of a finished run of this very case (its checkpoint's fingerprint)
+    to this t_end, else None."""
+    try:
+        summary = json.loads((outdir / SUMMARY_FILE).read_text())
+        from . import checkpoint
+
+        checkpoint.load(outdir, case)
+        t_end = float(summary["t_end"])
+    except Exception:  # noqa: BLE001 - anything unusable means: not this run
+        return None
+    return summary if abs(case.run.t_end - t_end) <= 1e-12 * max(1.0, t_end) else None
 
 
 def _can_extend(outdir: Path, case) -> bool:

@@ -150,6 +150,23 @@ def test_finished_run_is_not_overwritten(case_dir, fake_sim, capsys):
     assert len(fake_sim.calls) == 1
 
 
+def test_rerun_of_a_finished_case_has_nothing_to_do(case_dir, fake_sim, capsys,
+                                                    monkeypatch):
+    # the same case (the checkpoint's fingerprint matches) run to the same t_end:
+    # exit 0, so a shell loop over cases does not stop; nothing is touched
+    from fpd_fv import checkpoint
+
+    fake_sim.behaviour = lambda *a: dict(SUMMARY, t_end=10.0)
+    assert cli.main([str(case_dir)]) == 0
+    capsys.readouterr()
+    monkeypatch.setattr(checkpoint, "load", lambda outdir, case: ({"t": 10.0}, None))
+    before = snapshot(case_dir)
+    assert cli.main([str(case_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "nothing to do" in out and "C_D = 12.35" in out
+    assert snapshot(case_dir) == before and len(fake_sim.calls) == 1
+
+
 def test_overwrite_removes_old_output(case_dir, fake_sim, capsys):
     assert cli.main([str(case_dir)]) == 0
     stale = case_dir / "output" / "stale.nc"
