@@ -29,12 +29,16 @@ __all__ = ["main", "run_command", "subcommand", "SUBCOMMANDS"]
 
 #: name -> handler(argv) -> exit code
 SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {}
+#: name -> (usage, what it does), for the top-level --help
+SUBCOMMAND_HELP: dict[str, tuple[str, str]] = {}
 
 
-def subcommand(name: str):
-    """Register ``handler(argv: list[str]) -> int`` as ``fpd_fv NAME ...``."""
+def subcommand(name: str, usage: str = "", summary: str = ""):
+    """Register ``handler(argv: list[str]) -> int`` as ``fpd_fv NAME ...``; ``usage``
+    and ``summary`` are its line in ``fpd_fv --help``."""
     def register(handler: Callable[[list[str]], int]):
         SUBCOMMANDS[name] = handler
+        SUBCOMMAND_HELP[name] = (usage or f"{name} ...", summary)
         return handler
     return register
 
@@ -56,13 +60,18 @@ def _call(handler: Callable[[list[str]], int], argv: list[str]) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    subs = ", ".join(sorted(SUBCOMMANDS)) or "(none yet)"
+    width = max((len(u) for u, _ in SUBCOMMAND_HELP.values()), default=0)
+    subs = "\n".join(f"  {PROG} {u:<{width}}  {what}"
+                     for u, what in SUBCOMMAND_HELP.values()) or "  (none yet)"
     parser = argparse.ArgumentParser(
         prog=PROG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Run a case: a probe dragged through a 2D suspension, by fluid "
-                    "particle dynamics (FPD) or relaxation dynamics (RD).",
-        epilog=f"Also: {PROG} SUBCOMMAND ...  (subcommands: {subs}).  Exit codes: 0 "
-               "done, 1 run failed, 2 bad usage or case, 130 interrupted.")
+                    "particle dynamics (FPD)\nor relaxation dynamics (RD).",
+        epilog=f"subcommands ({PROG} SUBCOMMAND --help for each):\n{subs}\n\n"
+               "exit codes: 0 done (also: nothing to do), 1 run failed, 2 bad usage or "
+               "case, 3 blow-up,\n130 interrupted.  The model and every quantity: "
+               "docs/physics.md.")
     parser.add_argument("case_dir", metavar="CASE_DIR",
                         help=f"directory holding {CASE_FILE}; results go to "
                              f"CASE_DIR/{OUTPUT_DIR}/")
@@ -131,7 +140,8 @@ def _result_line(summary: dict, path: Path) -> str:
             f"wall = {num(wall, '.1f')}s)  -> {path}")
 
 
-@subcommand("calibrate")
+@subcommand("calibrate", "calibrate --L 64 128 ...",
+            "FPD single-particle drag table C_D1(L, a): the RD friction")
 def calibrate_command(argv: list[str]) -> int:
     """``fpd_fv calibrate ...``: see :mod:`fpd_fv.calibration`."""
     from fpd_fv.calibration import main as calibrate_main
@@ -139,7 +149,8 @@ def calibrate_command(argv: list[str]) -> int:
     return calibrate_main(argv)
 
 
-@subcommand("analyze")
+@subcommand("analyze", "analyze CASE_DIR",
+            "C_D with errors, maps, G_p, G_u, figures: output/analysis.nc, figures/")
 def analyze_command(argv: list[str]) -> int:
     """``fpd_fv analyze CASE_DIR ...``: see :mod:`fpd_fv.analysis.report`."""
     from fpd_fv.analysis.report import main as analyze_main
@@ -147,7 +158,8 @@ def analyze_command(argv: list[str]) -> int:
     return analyze_main(argv)
 
 
-@subcommand("sweep")
+@subcommand("sweep", "sweep SWEEP_DIR",
+            "run a parameter sweep (sweep.toml) on dask.distributed")
 def sweep_command(argv: list[str]) -> int:
     """``fpd_fv sweep SWEEP_DIR ...``: see :mod:`fpd_fv.sweep`."""
     from fpd_fv.sweep.cli import sweep_main
@@ -155,7 +167,8 @@ def sweep_command(argv: list[str]) -> int:
     return sweep_main(argv)
 
 
-@subcommand("collect")
+@subcommand("collect", "collect SWEEP_DIR",
+            "tabulate a sweep: sweep.nc, sweep.csv, sweep.md")
 def collect_command(argv: list[str]) -> int:
     """``fpd_fv collect SWEEP_DIR``: see :mod:`fpd_fv.sweep.collect`."""
     from fpd_fv.sweep.cli import collect_main
@@ -163,7 +176,8 @@ def collect_command(argv: list[str]) -> int:
     return collect_main(argv)
 
 
-@subcommand("fit")
+@subcommand("fit", "fit SWEEP_DIR",
+            "fit the divergence law C_D/C_D1 = (1 - Phi/Phi_J)^-alpha per method")
 def fit_command(argv: list[str]) -> int:
     """``fpd_fv fit SWEEP_DIR ...``: see :mod:`fpd_fv.fit`."""
     from fpd_fv.fit import fit_main
