@@ -81,15 +81,17 @@ def main(argv) -> int:
     p = argparse.ArgumentParser(
         prog="fpd_fv calibrate",
         description="Compute the single-particle FPD drag C_D1(L, a) (the RD friction, "
-                    "docs/physics.md §4.2) and merge it with provenance into the table.")
-    p.add_argument("--L", type=int, nargs="+", default=[], help="box sizes")
-    p.add_argument("--species", nargs="+", choices=("A", "B"), default=["A", "B"])
+                    "docs/physics.md §4.2) and merge it with provenance into the table.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--L", type=int, nargs="+", default=[], help="box sizes to run (none: give --from-summary)")
+    p.add_argument("--species", nargs="+", choices=("A", "B"), default=["A", "B"],
+                   help="probe species to run")
     p.add_argument("--t-factor", type=float, default=7.2,
-                   help="t_end = max(1500, T L^2/(4 pi^2)) (default 7.2)")
+                   help="T of t_end = max(1500, T L^2/(4 pi^2))")
     p.add_argument("--table", type=Path, default=None,
-                   help="table to merge into (default: the packaged one)")
+                   help="table to merge into (None: the packaged one)")
     p.add_argument("--workdir", type=Path, default=Path("calibration_runs"),
-                   help="runs go to WORKDIR/L{L}{species}/ (default ./calibration_runs)")
+                   help="runs go to WORKDIR/L{L}{species}/")
     p.add_argument("--from-summary", type=Path, nargs="+", default=[], metavar="JSON",
                    help="merge finished runs instead of running: summary.json files of "
                         "lone-particle FPD runs that carry 'case' (and 'date', 'commit')")

@@ -315,7 +315,9 @@ def fit_main(argv: list[str]) -> int:
                     help="leave out points below PHI (for METHOD only, e.g. rd=0.5)")
     ap.add_argument("--phi-max", nargs="+", default=[], metavar="[METHOD=]PHI",
                     help="leave out points above PHI (e.g. 0.7: a box that jams)")
-    ap.add_argument("--mode", choices=("free", "shared", "both"), default="both")
+    ap.add_argument("--mode", choices=("free", "shared", "both"), default="both",
+                    help="free: Phi_J and alpha fitted per group; shared: one Phi_J for "
+                         "all groups, alpha per group; both: the two fits (default both)")
     ap.add_argument("--out", type=Path, default=None,
                     help="result file (default SWEEP_DIR/fit.json)")
     args = ap.parse_args(argv)
