@@ -225,14 +225,27 @@ def _write_run(outdir, L=32, N=6, steps=3000, seed=0, method="fpd"):
 
 
 @pytest.mark.parametrize("method", ["fpd", "rd"])
-def test_analyze_pipeline(tmp_path, method):
+def test_analyze_pipeline(tmp_path, method, capsys):
+    import os
+    import stat
+
     from fpd_fv.cli import main
 
     out = tmp_path / "case" / "output"
     _write_run(out, method=method)
     figs = method == "fpd"  # figures once (matplotlib is the slow part)
-    rc = main(["analyze", str(tmp_path / "case")] + ([] if figs else ["--no-figures"]))
+    old = os.umask(0o027)
+    try:
+        rc = main(["analyze", str(tmp_path / "case")] + ([] if figs else ["--no-figures"]))
+    finally:
+        os.umask(old)
     assert rc == 0
+    # the rewritten summary.json follows the umask (group members keep read access)
+    assert stat.S_IMODE((out / "summary.json").stat().st_mode) == 0o640
+    printed = capsys.readouterr().out
+    assert f"-> {out / 'analysis.nc'}" in printed  # the real path
+    if figs:
+        assert f"in {out / 'figures'}" in printed and "G_p.png" in printed
     s = json.loads((out / "summary.json").read_text())
     assert s["keep"] == "me"  # the run's own keys stay
     a = s["analysis"]

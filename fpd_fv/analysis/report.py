@@ -306,6 +306,12 @@ def main(argv=None) -> int:
         head = f"C_D = {res['C_D']:.5g} +/- {res['C_D_err']:.2g}"
         if "C_D_ratio" in res:
             head += f"  (C_D/C_D1 = {res['C_D_ratio']:.4g})"
-    print(f"{head}  window t >= {res['t_average_start']:.4g}  -> "
-          f"{Path(args.case_dir)} analysis.nc")
+    from .io import output_dir
+
+    out = output_dir(args.case_dir)
+    print(f"{head}  window t >= {res['t_average_start']:.4g}  -> {out / 'analysis.nc'}")
+    figs = res.get("figures") or []
+    if figs:
+        print(f"figures ({len(figs)}) in {out / 'figures'}: "
+              + ", ".join(Path(f).name for f in figs))
     return 0
