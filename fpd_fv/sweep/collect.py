@@ -65,6 +65,11 @@ def _dv_over_v(outdir: Path, s: dict) -> float | None:
     return float(np.sqrt(np.mean((Vw - V) ** 2)) / V)
 
 
+def _base_method(sweep) -> str:
+    m = (getattr(sweep, "base", None) or {}).get("method", "fpd")
+    return str(m.get("name", "fpd") if isinstance(m, dict) else m)
+
+
 def collect_rows(sweep: Sweep) -> list[dict]:
     """One row per point: name, status, its dims and varying keys, the TABLE_COLUMNS
     of a finished point (None elsewhere) and the error of a failed one."""
@@ -72,6 +77,8 @@ def collect_rows(sweep: Sweep) -> list[dict]:
     for p in sweep.points:
         d = p.dir(sweep.dir)
         row = {"name": p.name, "status": point_status(d), **p.coords, **p.extra}
+        # the method of every point, varied or not (fit groups by it: never "None")
+        row.setdefault("method", _base_method(sweep))
         row.update({k: None for k in TABLE_COLUMNS})
         row["error"] = None
         sp = d / OUTPUT_DIR / SUMMARY_FILE
@@ -104,7 +111,8 @@ def collect(sweep_or_dir) -> list[Path]:
 
 def _write_csv(sweep, rows) -> Path:
     path = sweep.dir / "sweep.csv"
-    cols = ["name", "status", *sweep.varying, *TABLE_COLUMNS, "error"]
+    cols = ["name", "status", *sweep.varying, *TABLE_COLUMNS,
+            *([] if "method" in sweep.varying else ["method"]), "error"]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
     w.writeheader()
@@ -121,6 +129,13 @@ def _g(v, spec=".4g") -> str:
     return format(v, spec) if isinstance(v, (int, float)) else str(v)
 
 
+def _wall(v) -> str:
+    """Wall seconds: two significant figures below 100 s (not "0" for short runs)."""
+    if isinstance(v, (int, float)) and math.isfinite(v) and v < 100:
+        return format(v, ".2g")
+    return _g(v, ".0f")
+
+
 def _write_md(sweep, rows) -> Path:
     path = sweep.dir / "sweep.md"
     head = [*sweep.varying, "C_D", "C_D/C_D^(1)", "δV_p/V̄_p", "travel (L)", "stuck",
@@ -135,7 +150,7 @@ def _write_md(sweep, rows) -> Path:
         stuck = "–" if r["stuck"] is None else ("yes" if r["stuck"] else "no")
         cells = [_g(r[k]) for k in sweep.varying] + [
             cd, ra, _g(r["dV_over_V"], ".3g"), _g(r["probe_travel"], ".3g"), stuck,
-            _g(r["wall_seconds"], ".0f"), st.replace("|", "/")]
+            _wall(r["wall_seconds"]), st.replace("|", "/")]
         lines.append("| " + " | ".join(cells) + " |")
     write_text_atomic(path, "\n".join(lines) + "\n")
     return path
@@ -185,10 +200,12 @@ def _write_nc(sweep, rows) -> Path:
         else:
             data[k] = (vdims, put([r[k] for r in rows], float, np.nan),
                        {"long_name": long_name, "units": units})
+    # no _FillValue (see the encoding below): "absent" (-1, a grid cell without a
+    # point) is a flag like the others, so xarray keeps status an integer
     data["status"] = (vdims, put([_STATUS_CODES[r["status"]] for r in rows], np.int8, -1), {
         "long_name": "state of the point's run",
-        "flag_values": np.array(list(_STATUS_CODES.values()), np.int8),
-        "flag_meanings": " ".join(_STATUS_CODES)})
+        "flag_values": np.array([-1, *_STATUS_CODES.values()], np.int8),
+        "flag_meanings": "absent " + " ".join(_STATUS_CODES)})
     data["point_name"] = (vdims, put([r["name"] for r in rows], object, ""),
                           {"long_name": "directory of the point in the sweep"})
     # varying keys that are not dims (and, for a point list, the dims too)
@@ -232,6 +249,8 @@ def _write_nc(sweep, rows) -> Path:
             enc[k] = {"dtype": str}
         elif var.dtype.kind == "f":
             enc[k] = {"_FillValue": np.nan}
+        elif k == "status":
+            enc[k] = {"_FillValue": None}
         elif var.dtype == np.int8:
             enc[k] = {"_FillValue": np.int8(-1)}
     ds.to_netcdf(tmp, engine="netcdf4", encoding=enc)
