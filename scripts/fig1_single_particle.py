@@ -10,9 +10,11 @@ the law.  C_D = F_eff / V = C_D_hydro Omega'/Omega is also tabulated.
 
 Units: lattice units (spacing 1, rho = eta_s = 1).
 
-Run:   python scripts/fig1_single_particle.py --quick    (L = 64, 128: ~20 s)
-       python scripts/fig1_single_particle.py            (L = 64 ... 512: ~15 min on
-                                                          one core, L = 512 dominates)
+Run:   python scripts/fig1_single_particle.py --quick    (L = 64, 128: 15 s measured)
+       python scripts/fig1_single_particle.py            (L = 64 ... 512: 25 min of
+                                                          one core measured, L = 512
+                                                          dominates)
+Times: docs/results.md (2-core machine, two dask workers, Numba warm-up included).
 Writes RESULTS/fig1_single_particle.{csv,nc,png} (RESULTS: --out, default
 results/fig1_single_particle[-quick]) and the sweep in RESULTS/sweep/.
 """

@@ -10,11 +10,15 @@ about N_TRAVEL box lengths at the drag the law predicts (estimated; capped).
 
 Units: lattice units (spacing 1, rho = eta_s = 1).
 
-Run:   python scripts/fig2_drag_vs_phi.py --quick   (16 short runs, ~3 min on one core;
+Run:   python scripts/fig2_drag_vs_phi.py --quick   (16 short runs, 60 s measured;
                                                      a demonstration, not converged)
-       python scripts/fig2_drag_vs_phi.py           (55 runs of 3 box lengths; about
-                                                     10 core-days, L = 256 dominates:
-                                                     use --scheduler on a cluster)
+       python scripts/fig2_drag_vs_phi.py --L 64    (22 runs: 51 min measured on two
+                                                     workers, 108 core-minutes)
+       python scripts/fig2_drag_vs_phi.py           (all sizes, 3 box lengths: about
+                                                     50 core-hours estimated, FPD at
+                                                     L = 256 dominates: use
+                                                     --scheduler on a cluster)
+Times: docs/results.md (2-core machine, two dask workers, Numba warm-up included).
 Writes RESULTS/fig2_drag_vs_phi.{csv,nc,png}, RESULTS/fit.json (and fit.md); the
 sweep in RESULTS/sweep/ (RESULTS: --out, default results/fig2_drag_vs_phi[-quick]).
 """

@@ -12,10 +12,12 @@ mean velocity is not measurably positive, is reported stuck (no C_D).
 Units: lattice units (spacing 1, rho = eta_s = 1).
 
 Run:   python scripts/fig3_force_thinning.py --quick   (L = 64, 6 forces x 2 methods,
-                                                        short: ~4 min on one core)
+                                                        short: 32 s measured)
        python scripts/fig3_force_thinning.py           (L = 64 and 256, 9 forces x 2
                                                         methods: about 3 core-days,
-                                                        FPD at L = 256 dominates)
+                                                        estimated, FPD at L = 256
+                                                        dominates)
+Times: docs/results.md (2-core machine, two dask workers, Numba warm-up included).
 Writes RESULTS/fig3_force_thinning.{csv,nc,png}; the sweep in RESULTS/sweep/
 (RESULTS: --out, default results/fig3_force_thinning[-quick]).
 """

@@ -11,9 +11,10 @@ probe-frame accumulators (means.nc) and trajectories (particles.nc), analysed by
 
 Units: lattice units (spacing 1, rho = eta_s = 1); distances in the maps in a_p.
 
-Run:   python scripts/fig4_maps.py --quick   (L = 64, t = 3000: ~1 min on one core)
+Run:   python scripts/fig4_maps.py --quick   (L = 64, t = 3000: 16 s measured)
        python scripts/fig4_maps.py           (L = 128, probe travel ~5 L: ~1 core-day
-                                              for FPD, minutes for RD)
+                                              estimated for FPD, minutes for RD)
+Times: docs/results.md (2-core machine, two dask workers, Numba warm-up included).
 Writes RESULTS/fig4_maps_{fpd,rd}.nc (the analyses, CF), RESULTS/fig4_maps.csv (the
 scalars) and RESULTS/fig4_maps.png; the runs in RESULTS/sweep/ (RESULTS: --out,
 default results/fig4_maps[-quick]).
