@@ -268,6 +268,32 @@ def test_analyze_pipeline(tmp_path, method, capsys):
         assert (high, medium) == (0, 0), msgs
 
 
+def test_figures_say_what_they_show(tmp_path):
+    # a lone probe: no density / G_p figure (with the reason), a G_u lag longer than
+    # the run is an annotated panel, every figure carries the case and C_D
+    import matplotlib.image as mpimg  # noqa: F401 - the PNGs are real images
+
+    from fpd_fv.analysis import analyze
+    from fpd_fv.analysis.io import open_run
+    from fpd_fv.analysis.plots import case_title
+
+    lone = tmp_path / "lone"
+    _write_run(lone / "output", N=1, steps=600)
+    res = analyze(lone, figures=True)
+    names = {p.split("/")[-1] for p in res["figures"]}
+    assert "density.png" not in names and "G_p.png" not in names
+    assert "lone probe" in res["figures_skipped"]["G_p.png"]
+    with open_run(lone) as run:
+        t = case_title(run, res)
+    assert t.startswith("FPD,  L = 32") and "C_D = " in t
+
+    dense = tmp_path / "dense"
+    _write_run(dense / "output", steps=600)
+    res = analyze(dense, lags=(0.625, 1e5), figures=True)
+    assert "G_u.png" in {p.split("/")[-1] for p in res["figures"]}
+    assert res["G_u_lags_travel"][1] is None  # the panel that says "run too short"
+
+
 def test_analysis_never_imports_the_solver():
     code = ("import sys, fpd_fv.analysis, fpd_fv.analysis.report, fpd_fv.analysis.plots, "
             "fpd_fv.analysis.forces; "

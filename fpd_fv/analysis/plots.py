@@ -7,6 +7,7 @@ files' (Y, X) order (rows y, columns x), as ``pcolormesh`` wants them.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -53,17 +54,51 @@ def _map(ax, fig, x, y, a, label, cmap=SEQ, vmin=None, vmax=None, sym=False, nor
     return im
 
 
+#: relative velocity fluctuation below which a probe counts as steady (no spectrum)
+STEADY_DV = 1e-6
+
+
+def case_title(run, res) -> str:
+    """One line naming the case and its result: method, L, Phi, F, C_D."""
+    s = run.case.get("system", {}) if isinstance(run.case, dict) else {}
+    parts = [run.method.upper(), f"L = {run.L}"]
+    phi = run.summary.get("phi", s.get("phi"))
+    if phi is not None:
+        parts.append(f"Φ = {float(phi):.3g}")
+    if math.isfinite(run.F):
+        parts.append(f"F = {run.F:.3g}")
+    if res.get("stuck"):
+        parts.append("probe stuck (no C_D)")
+    elif res.get("C_D") is not None:
+        err = res.get("C_D_err")
+        parts.append(f"C_D = {res['C_D']:.4g}" + (f" ± {err:.2g}" if err else ""))
+    return ",  ".join(parts)
+
+
+def _has_data(a) -> bool:
+    a = np.asarray(a, dtype=float)
+    return bool(np.isfinite(a).any())
+
+
 def make_figures(outdir, ds, run, res, chain=None) -> list[Path]:
     """Write the figures into ``outdir`` from the analysis dataset ``ds``; returns the
-    paths.  ``chain``: optional (pos, radius, PairSet, flow) force-chain snapshot."""
+    paths.  ``chain``: optional (pos, radius, PairSet, flow) force-chain snapshot.
+
+    A figure without data (a lone probe has no host density and no G_p) is not
+    written: ``res["figures_skipped"]`` says why.  Every figure is titled with
+    :func:`case_title`."""
     plt = _plt()
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     ap = res["a_probe"]
     paths = []
+    skipped = res.setdefault("figures_skipped", {})
+    title = case_title(run, res)
+    n_hosts = int(run.attrs.get("N", run.summary.get("N", 1))) - 1
 
     def save(fig, name):
         p = outdir / name
+        fig.suptitle(title, fontsize=9)
         fig.savefig(p, dpi=110)
         plt.close(fig)
         paths.append(p)
@@ -80,21 +115,34 @@ def make_figures(outdir, ds, run, res, chain=None) -> list[Path]:
         ax.set_xlabel(r"$t / \tau_p$,  $\tau_p = a_p / \bar V_p$")
         ax.set_ylabel(r"$V_{px} / \bar V_p$")
         save(fig, "velocity.png")
-    if "psd" in ds:
+    dv = res.get("dV_over_V")
+    if "psd" in ds and dv is not None and dv < STEADY_DV:
+        skipped["spectrum.png"] = (f"steady probe: dV/V = {dv:.1e}, the spectrum would "
+                                   "be round-off noise")
+    elif "psd" in ds:
+        from matplotlib.ticker import NullFormatter
+
         fig, ax = plt.subplots(layout="constrained", figsize=(5, 3.6))
         f = ds["frequency_tau_p"].values
         ok = f > 0
         ax.loglog(f[ok], ds["psd"].values[ok])
+        ax.xaxis.set_minor_formatter(NullFormatter())  # minor labels overlap
+        ax.yaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(r"frequency $f\,\tau_p$")
         ax.set_ylabel(r"PSD of $V_{px}/\bar V_p$  [$\tau_p$]")
         save(fig, "spectrum.png")
-    if "relative_density" in ds:
+    if n_hosts < 1:
+        for name in ("density.png", "G_p.png"):
+            skipped[name] = "no host particles (a lone probe): no density, no G_p"
+    if "relative_density" in ds and n_hosts >= 1:
         xb, yb = ds["x_bin"] / ap, ds["y_bin"] / ap
         fig, ax = plt.subplots(layout="constrained", figsize=(5.4, 4.6))
         _map(ax, fig, xb, yb, ds["relative_density"], r"host density $n(r)/n_0$")
         ax.set_title("host density around the probe")
         save(fig, "density.png")
-    if "G_p" in ds:
+    if "G_p" in ds and n_hosts >= 1 and not _has_data(ds["G_p"]):
+        skipped["G_p.png"] = "no sample with a nonzero probe stress (no contacts)"
+    elif "G_p" in ds and n_hosts >= 1:
         fig, ax = plt.subplots(layout="constrained", figsize=(5.4, 4.6))
         _map(ax, fig, ds["x_bin"] / ap, ds["y_bin"] / ap, ds["G_p"], r"$G_p(r)$",
              cmap=_diverging(), sym=True)
@@ -104,11 +152,23 @@ def make_figures(outdir, ds, run, res, chain=None) -> list[Path]:
         nl = ds.sizes["lag"]
         fig, axs = plt.subplots(1, nl, figsize=(5.2 * nl, 4.4), squeeze=False,
                                 layout="constrained")
+        travel = res.get("probe_travel_over_L")
         for k in range(nl):
             ax = axs[0, k]
-            _map(ax, fig, ds["x_bin"] / ap, ds["y_bin"] / ap, ds["G_u"].isel(lag=k),
+            lag = float(ds["lag"][k])
+            ax.set_title(rf"$\Delta l_p/a_p = {lag:.3g}$")
+            g = ds["G_u"].isel(lag=k)
+            if not _has_data(g):  # say why the panel is empty
+                why = "run too short for this lag"
+                if travel is not None:
+                    why += (f":\nthe probe travelled {travel * run.L / ap:.3g} a_p "
+                            f"in the window,\nthe lag needs {lag:.3g} a_p per origin")
+                ax.text(0.5, 0.5, why, ha="center", va="center", transform=ax.transAxes,
+                        fontsize=9)
+                ax.set_xticks([]); ax.set_yticks([])
+                continue
+            _map(ax, fig, ds["x_bin"] / ap, ds["y_bin"] / ap, g,
                  r"$G_u(r)$", cmap=_diverging(), sym=True)
-            ax.set_title(rf"$\Delta l_p/a_p = {float(ds['lag'][k]):.3g}$")
         save(fig, "G_u.png")
     if "flow_u" in ds:
         xr_, yr_ = ds["x_rel"].values / ap, ds["y_rel"].values / ap
@@ -119,9 +179,10 @@ def make_figures(outdir, ds, run, res, chain=None) -> list[Path]:
         axs[0].streamplot(xr_[::s], yr_[::s], u[::s, ::s], v[::s, ::s], color="w",
                           density=1.2, linewidth=0.5, arrowsize=0.6)
         axs[0].set_xlim(xr_[0], xr_[-1]); axs[0].set_ylim(yr_[0], yr_[-1])
-        axs[0].set_title("mean flow in the probe frame")
+        # the lab-frame velocity, averaged at positions relative to the probe
+        axs[0].set_title("mean lab-frame flow around the probe")
         _map(axs[1], fig, xr_, yr_, ds["flow_dv"], r"$\delta v / \bar V_p$", cmap=SEQ)
-        axs[1].set_title("flow fluctuations")
+        axs[1].set_title("lab-frame flow fluctuations")
         save(fig, "flow.png")
     if "dissipation" in ds:
         from matplotlib.colors import LogNorm

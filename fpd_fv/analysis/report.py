@@ -314,4 +314,6 @@ def main(argv=None) -> int:
     if figs:
         print(f"figures ({len(figs)}) in {out / 'figures'}: "
               + ", ".join(Path(f).name for f in figs))
+    for name, why in (res.get("figures_skipped") or {}).items():
+        print(f"  no {name}: {why}")
     return 0
