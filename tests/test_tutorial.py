@@ -1,0 +1,34 @@
+"""docs/tutorial.ipynb runs from top to bottom (so it cannot rot): a tiny FPD case,
+open_run, the probe trace, a snapshot, the mean flow, G_p."""
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+NOTEBOOK = Path(__file__).resolve().parents[1] / "docs" / "tutorial.ipynb"
+
+
+def test_tutorial_notebook_executes():
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    pytest.importorskip("ipykernel")
+    nb = nbformat.read(NOTEBOOK, as_version=4)
+    root = str(NOTEBOOK.parents[1])
+    env_path = os.environ.get("PYTHONPATH", "")
+    os.environ["PYTHONPATH"] = root + (os.pathsep + env_path if env_path else "")
+    try:
+        t0 = time.perf_counter()
+        nbclient.NotebookClient(nb, timeout=120, kernel_name="python3",
+                                resources={"metadata": {"path": root}}).execute()
+        wall = time.perf_counter() - t0
+    finally:
+        os.environ["PYTHONPATH"] = env_path
+        if not env_path:
+            del os.environ["PYTHONPATH"]
+    out = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
+                  for o in c.get("outputs", []))
+    assert "time [tau] | probe x velocity [l/tau]" in out
+    assert "x from the probe [l] | y from the probe [l]" in out
+    assert "G_p has data: False" in out
+    assert wall < 60, f"the tutorial took {wall:.0f} s"
