@@ -107,13 +107,18 @@ def make_figures(outdir, ds, run, res, chain=None) -> list[Path]:
         fig, ax = plt.subplots(layout="constrained", figsize=(7, 3.2))
         ax.plot(ds["t_series"] / res["tau_p"] if res.get("tau_p") else ds["t_series"],
                 ds["V_series"], lw=0.6)
-        ax.axhline(1.0, color="k", lw=0.6, ls=":")
+        if res.get("tau_p"):
+            ax.axhline(1.0, color="k", lw=0.6, ls=":")
         if res.get("tau_p"):
             ax.axvline(res["t_average_start"] / res["tau_p"], color="C3", lw=0.8,
                        label="steady window starts (MSER)")
             ax.legend(loc="best", fontsize=8)
-        ax.set_xlabel(r"$t / \tau_p$,  $\tau_p = a_p / \bar V_p$")
-        ax.set_ylabel(r"$V_{px} / \bar V_p$")
+        if res.get("tau_p"):
+            ax.set_xlabel(r"$t / \tau_p$,  $\tau_p = a_p / \bar V_p$")
+            ax.set_ylabel(r"$V_{px} / \bar V_p$")
+        else:  # a stuck probe: no V_p to scale by
+            ax.set_xlabel(r"$t$  [$\tau = \rho l^2/\eta_s$]")
+            ax.set_ylabel(r"$V_{px}$  [$l/\tau$]")
         save(fig, "velocity.png")
     dv = res.get("dV_over_V")
     if "psd" in ds and dv is not None and dv < STEADY_DV:
