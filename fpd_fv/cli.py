@@ -158,6 +158,15 @@ def analyze_command(argv: list[str]) -> int:
     return analyze_main(argv)
 
 
+@subcommand("movie", "movie CASE_DIR",
+            "animation of particles and force chains over the flow: MP4, else GIF")
+def movie_command(argv: list[str]) -> int:
+    """``fpd_fv movie CASE_DIR ...``: see :mod:`fpd_fv.analysis.movie`."""
+    from fpd_fv.analysis.movie import main as movie_main
+
+    return movie_main(argv)
+
+
 @subcommand("sweep", "sweep SWEEP_DIR",
             "run a parameter sweep (sweep.toml) on dask.distributed")
 def sweep_command(argv: list[str]) -> int:
