@@ -27,6 +27,7 @@ from .errors import BlowUp, CaseError, CheckpointError, Interrupted, OutputFailu
 from .files import RunLock
 from .friction import DragTable
 from .methods import METHODS, get_method
+from .quality import quality_flags
 from .threads import info as threads_info
 from .timestep import TimeStep
 
@@ -480,6 +481,9 @@ class Runner:
             "threads": threads_info()["threads"],
         }
         summary.update(m.summary_entries(drag.C_D, self.kinds))
+        summary["quality_flags"] = quality_flags(summary)
+        for why in summary["quality_flags"].values():
+            log.warning("quality: %s", why)
         log.info("C_D = %s +- %s over t in [%.1f, %.1f], drift %.2e, wall %.1f s",
                  drag.C_D, drag.C_D_err, drag.t_start, drag.t_end, drag.drift, loop["wall"])
         return summary

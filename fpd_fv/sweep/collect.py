@@ -81,6 +81,7 @@ def collect_rows(sweep: Sweep) -> list[dict]:
         row.setdefault("method", _base_method(sweep))
         row.update({k: None for k in TABLE_COLUMNS})
         row["error"] = None
+        row["quality_flags"] = None
         sp = d / OUTPUT_DIR / SUMMARY_FILE
         if row["status"] == "finished":
             s = json.loads(sp.read_text(encoding="utf-8"))
@@ -92,6 +93,7 @@ def collect_rows(sweep: Sweep) -> list[dict]:
                 row["C_D_ratio_err"] = s["C_D_err"] / C1
             row["stuck"] = int(bool(s.get("stuck")))
             row["dV_over_V"] = _dv_over_v(d / OUTPUT_DIR, s)
+            row["quality_flags"] = " ".join(sorted(s.get("quality_flags") or {}))
         elif row["status"] == "failed":
             with contextlib.suppress(OSError, ValueError):
                 row["error"] = json.loads((d / FAILED_FILE).read_text())["error"]
@@ -112,7 +114,7 @@ def collect(sweep_or_dir) -> list[Path]:
 def _write_csv(sweep, rows) -> Path:
     path = sweep.dir / "sweep.csv"
     cols = ["name", "status", *sweep.varying, *TABLE_COLUMNS,
-            *([] if "method" in sweep.varying else ["method"]), "error"]
+            *([] if "method" in sweep.varying else ["method"]), "quality_flags", "error"]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
     w.writeheader()
@@ -139,7 +141,7 @@ def _wall(v) -> str:
 def _write_md(sweep, rows) -> Path:
     path = sweep.dir / "sweep.md"
     head = [*sweep.varying, "C_D", "C_D/C_D^(1)", "δV_p/V̄_p", "travel (L)", "stuck",
-            "wall (s)", "status"]
+            "wall (s)", "flags", "status"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cd = (f"{_g(r['C_D'])} ± {_g(r['C_D_err'], '.2g')}" if r["C_D"] is not None
@@ -150,7 +152,7 @@ def _write_md(sweep, rows) -> Path:
         stuck = "–" if r["stuck"] is None else ("yes" if r["stuck"] else "no")
         cells = [_g(r[k]) for k in sweep.varying] + [
             cd, ra, _g(r["dV_over_V"], ".3g"), _g(r["probe_travel"], ".3g"), stuck,
-            _wall(r["wall_seconds"]), st.replace("|", "/")]
+            _wall(r["wall_seconds"]), r.get("quality_flags") or "–", st.replace("|", "/")]
         lines.append("| " + " | ".join(cells) + " |")
     write_text_atomic(path, "\n".join(lines) + "\n")
     return path

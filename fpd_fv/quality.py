@@ -1,0 +1,80 @@
+"""Quality flags of a finished run: what makes its C_D less than trustworthy.
+
+:func:`quality_flags` reads a run's summary (the dict of summary.json) and returns
+``{flag: one line}`` for each of (docs/physics.md §5.1, §4.2):
+
+``steady_drift``
+    |V(second half) / V(first half) - 1| of the averaging window above
+    :data:`MAX_DRIFT`: the probe was not in a steady state; run longer.
+``short_travel``
+    a moving probe covered less than :data:`MIN_TRAVEL_L` box lengths in the window;
+    the average needs several (the block error is then unreliable).
+``extrapolated_friction``
+    the single-particle drag C_D^(1) (the RD friction, or the C_D/C_D^(1) reference)
+    came from the Hasimoto-Sangani-Acrivos extrapolation with a fit residual above
+    :data:`MAX_FIT_RESIDUAL` percent, not from a computed table entry.
+
+The run loop stores them in summary.json (``quality_flags``) and the command line
+prints them as warnings at the end of the run.  Imports nothing of the package.
+"""
+from __future__ import annotations
+
+import math
+import re
+
+__all__ = ["quality_flags", "MAX_DRIFT", "MIN_TRAVEL_L", "MAX_FIT_RESIDUAL"]
+
+MAX_DRIFT = 0.1
+MIN_TRAVEL_L = 1.0
+MAX_FIT_RESIDUAL = 2.0  # percent
+
+_RESIDUAL = re.compile(r"residual\s+([0-9.eE+-]+)\s*%")
+
+
+def _num(v):
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def _sources(summary):
+    src = summary.get("C_D1_source")
+    if isinstance(src, str):
+        yield "C_D1", src
+    zs = summary.get("zeta_source")
+    if isinstance(zs, dict):
+        for sp, s in sorted(zs.items()):
+            if isinstance(s, str):
+                yield f"zeta_{sp}", s
+
+
+def quality_flags(summary: dict) -> dict:
+    """``{flag: why}`` for a run's summary (empty: nothing to warn about)."""
+    flags = {}
+    stuck = bool(summary.get("stuck"))
+    drift = _num(summary.get("steady_drift"))
+    if not stuck and drift is not None and abs(drift) > MAX_DRIFT:
+        flags["steady_drift"] = (f"the probe velocity changed by {100 * drift:+.0f} % between "
+                                 f"the halves of the averaging window (limit "
+                                 f"{100 * MAX_DRIFT:.0f} %): not steady, raise [run] t_end")
+    travel = _num(summary.get("probe_travel"))
+    if not stuck and travel is not None and travel < MIN_TRAVEL_L:
+        flags["short_travel"] = (f"the probe travelled {travel:.2g} L in the averaging "
+                                 f"window; a trustworthy average needs several L (at "
+                                 f"least {MIN_TRAVEL_L:g}): raise [run] t_end")
+    for what, src in _sources(summary):
+        if not src.startswith("extrapolated"):
+            continue
+        m = _RESIDUAL.search(src)
+        res = _num(m.group(1)) if m else None
+        if res is None or res > MAX_FIT_RESIDUAL:
+            flags.setdefault("extrapolated_friction", []).append(
+                f"{what} {src}")
+    if "extrapolated_friction" in flags:
+        flags["extrapolated_friction"] = ("single-particle drag taken from an "
+                                          "extrapolation with a large fit residual: "
+                                          + "; ".join(flags["extrapolated_friction"])
+                                          + " (run `fpd_fv calibrate` at this L)")
+    return flags
