@@ -1,5 +1,5 @@
 """Result 1: single-particle drag C_D^(1)(L) for both radii against the
-Hasimoto-Sangani-Acrivos law (SPEC section 6).
+Hasimoto-Sangani-Acrivos law (docs/physics.md §6.1).
 
 What it shows: one FPD particle alone in a periodic L x L box, pulled in the Stokes
 regime (F = 5e-4, dt up to 2000: the steady Stokes limit, inertia negligible), for
@@ -10,9 +10,11 @@ the law.  C_D = F_eff / V = C_D_hydro Omega'/Omega is also tabulated.
 
 Units: lattice units (spacing 1, rho = eta_s = 1).
 
-Run:   python scripts/fig1_single_particle.py --quick    (L = 64, 128: ~20 s)
-       python scripts/fig1_single_particle.py            (L = 64 ... 512: ~15 min on
-                                                          one core, L = 512 dominates)
+Run:   python scripts/fig1_single_particle.py --quick    (L = 64, 128: 15 s measured)
+       python scripts/fig1_single_particle.py            (L = 64 ... 512: 25 min of
+                                                          one core measured, L = 512
+                                                          dominates)
+Times: docs/results.md (2-core machine, two dask workers, Numba warm-up included).
 Writes RESULTS/fig1_single_particle.{csv,nc,png} (RESULTS: --out, default
 results/fig1_single_particle[-quick]) and the sweep in RESULTS/sweep/.
 """

@@ -1,7 +1,7 @@
 """Result 3: force thinning near jamming: C_D and delta V_p / V_p against the drag
 force F at Phi = 0.65, for FPD and RD, marking the points where the probe is stuck.
 
-What it shows (SPEC section 6): near jamming the probe does not move for small F
+What it shows (docs/physics.md §5.10, §6.5): near jamming the probe does not move for small F
 and moves above a yield force; above it C_D falls steeply with F.  The velocity
 fluctuations delta V_p / V_p are large near the yield force; FPD's are smoother than
 RD's.  Phi = 0.65, probe A, F from 0.01 to 10; L = 64 (and 256 in the full mode).
@@ -12,10 +12,12 @@ mean velocity is not measurably positive, is reported stuck (no C_D).
 Units: lattice units (spacing 1, rho = eta_s = 1).
 
 Run:   python scripts/fig3_force_thinning.py --quick   (L = 64, 6 forces x 2 methods,
-                                                        short: ~4 min on one core)
+                                                        short: 32 s measured)
        python scripts/fig3_force_thinning.py           (L = 64 and 256, 9 forces x 2
                                                         methods: about 3 core-days,
-                                                        FPD at L = 256 dominates)
+                                                        estimated, FPD at L = 256
+                                                        dominates)
+Times: docs/results.md (2-core machine, two dask workers, Numba warm-up included).
 Writes RESULTS/fig3_force_thinning.{csv,nc,png}; the sweep in RESULTS/sweep/
 (RESULTS: --out, default results/fig3_force_thinning[-quick]).
 """

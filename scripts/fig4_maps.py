@@ -1,8 +1,8 @@
 """Result 4: probe-frame maps at Phi = 0.65 for FPD and RD: host density, mean flow
 and its deviation (FPD), the stress correlation G_p and the displacement correlation
-G_u at two lags (probe travel 0.625 and 15.6 a_p; SPEC section 5).
+G_u at two lags (probe travel 0.625 and 15.6 a_p; docs/physics.md §5.6).
 
-What it shows (SPEC section 6): FPD keeps the host density around the probe nearly
+What it shows (docs/physics.md §6.5): FPD keeps the host density around the probe nearly
 fore-aft symmetric (back flow), RD leaves a void behind the probe; the correlations
 show how far the probe's push reaches.  Probe A, F = 0.5 (quick mode: F = 2, so that
 the probe moves within a short run); L = 128 (quick: 64).  The maps are the run's
@@ -11,9 +11,10 @@ probe-frame accumulators (means.nc) and trajectories (particles.nc), analysed by
 
 Units: lattice units (spacing 1, rho = eta_s = 1); distances in the maps in a_p.
 
-Run:   python scripts/fig4_maps.py --quick   (L = 64, t = 3000: ~1 min on one core)
+Run:   python scripts/fig4_maps.py --quick   (L = 64, t = 3000: 16 s measured)
        python scripts/fig4_maps.py           (L = 128, probe travel ~5 L: ~1 core-day
-                                              for FPD, minutes for RD)
+                                              estimated for FPD, minutes for RD)
+Times: docs/results.md (2-core machine, two dask workers, Numba warm-up included).
 Writes RESULTS/fig4_maps_{fpd,rd}.nc (the analyses, CF), RESULTS/fig4_maps.csv (the
 scalars) and RESULTS/fig4_maps.png; the runs in RESULTS/sweep/ (RESULTS: --out,
 default results/fig4_maps[-quick]).
@@ -123,7 +124,7 @@ def main(argv=None):
                     kw = {"cmap": "RdBu_r"}
                 if a is None:
                     continue
-                v = a.values.T
+                v = a.transpose("y_bin", "x_bin").values  # rows y, columns x
                 if c == "density" and np.isfinite(v).any():
                     kw.update(vmin=0.0, vmax=max(2.0, float(np.nanpercentile(v, 99))))
                 if kw["cmap"] == "RdBu_r":
@@ -136,13 +137,14 @@ def main(argv=None):
                             ha="center", va="center", fontsize=7, transform=ax.transAxes)
                     continue
                 x, y = d["x_rel"].values / ap_, d["y_rel"].values / ap_
-                u, v_ = d["flow_u"].values.T, d["flow_v"].values.T
+                yx = ("y_rel", "x_rel")  # rows y, columns x, whatever the file's order
+                u, v_ = d["flow_u"].transpose(*yx).values, d["flow_v"].transpose(*yx).values
                 if c == "flow":
                     im = ax.pcolormesh(x, y, np.hypot(u, v_), shading="auto", cmap="magma")
                     ax.streamplot(x, y, u, v_, density=0.8, linewidth=0.4, color="w",
                                   arrowsize=0.5)
                 else:
-                    im = ax.pcolormesh(x, y, d["flow_dv"].values.T, shading="auto",
+                    im = ax.pcolormesh(x, y, d["flow_dv"].transpose(*yx).values, shading="auto",
                                        cmap="magma")
             ax.add_patch(plt.Circle((0, 0), 1.0, fill=False, color="k", lw=0.6))
             ax.set_aspect("equal")

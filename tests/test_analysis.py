@@ -235,14 +235,27 @@ def _write_run(outdir, L=32, N=6, steps=3000, seed=0, method="fpd"):
 
 
 @pytest.mark.parametrize("method", ["fpd", "rd"])
-def test_analyze_pipeline(tmp_path, method):
+def test_analyze_pipeline(tmp_path, method, capsys):
+    import os
+    import stat
+
     from fpd_fv.cli import main
 
     out = tmp_path / "case" / "output"
     _write_run(out, method=method)
     figs = method == "fpd"  # figures once (matplotlib is the slow part)
-    rc = main(["analyze", str(tmp_path / "case")] + ([] if figs else ["--no-figures"]))
+    old = os.umask(0o027)
+    try:
+        rc = main(["analyze", str(tmp_path / "case")] + ([] if figs else ["--no-figures"]))
+    finally:
+        os.umask(old)
     assert rc == 0
+    # the rewritten summary.json follows the umask (group members keep read access)
+    assert stat.S_IMODE((out / "summary.json").stat().st_mode) == 0o640
+    printed = capsys.readouterr().out
+    assert f"-> {out / 'analysis.nc'}" in printed  # the real path
+    if figs:
+        assert f"in {out / 'figures'}" in printed and "G_p.png" in printed
     s = json.loads((out / "summary.json").read_text())
     assert s["keep"] == "me"  # the run's own keys stay
     a = s["analysis"]
@@ -272,6 +285,32 @@ def test_analyze_pipeline(tmp_path, method):
 
         high, medium, msgs = _checker(out / "analysis.nc")
         assert (high, medium) == (0, 0), msgs
+
+
+def test_figures_say_what_they_show(tmp_path):
+    # a lone probe: no density / G_p figure (with the reason), a G_u lag longer than
+    # the run is an annotated panel, every figure carries the case and C_D
+    import matplotlib.image as mpimg  # noqa: F401 - the PNGs are real images
+
+    from fpd_fv.analysis import analyze
+    from fpd_fv.analysis.io import open_run
+    from fpd_fv.analysis.plots import case_title
+
+    lone = tmp_path / "lone"
+    _write_run(lone / "output", N=1, steps=600)
+    res = analyze(lone, figures=True)
+    names = {p.split("/")[-1] for p in res["figures"]}
+    assert "density.png" not in names and "G_p.png" not in names
+    assert "lone probe" in res["figures_skipped"]["G_p.png"]
+    with open_run(lone) as run:
+        t = case_title(run, res)
+    assert t.startswith("FPD,  L = 32") and "C_D = " in t
+
+    dense = tmp_path / "dense"
+    _write_run(dense / "output", steps=600)
+    res = analyze(dense, lags=(0.625, 1e5), figures=True)
+    assert "G_u.png" in {p.split("/")[-1] for p in res["figures"]}
+    assert res["G_u_lags_travel"][1] is None  # the panel that says "run too short"
 
 
 def test_analysis_never_imports_the_solver():
