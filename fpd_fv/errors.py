@@ -20,7 +20,7 @@ import sys
 
 __all__ = ["PROG", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_BLOWUP", "EXIT_INTERRUPTED",
            "error", "exit_code", "CaseError", "RunBusy", "CheckpointError", "BlowUp",
-           "Interrupted", "OutputFailure"]
+           "Interrupted", "OutputFailure", "EnvironmentFault", "LockFault"]
 
 PROG = "fpd_fv"
 
@@ -46,6 +46,16 @@ class CaseError(Exception):
 
 class RunBusy(CaseError):
     """The case directory is being run by another live process (its ``run.lock``)."""
+
+
+class EnvironmentFault(Exception):
+    """The machine, not the input, stops the run: a file system that cannot be read
+    or written, a dangling or looping link, a run.lock fpd_fv did not write.  Exit 1,
+    one line, nothing changed; ``str(err)`` is that line."""
+
+
+class LockFault(EnvironmentFault):
+    """``output/run.lock`` is something fpd_fv never writes (a directory, a FIFO)."""
 
 
 class CheckpointError(Exception):
@@ -80,4 +90,6 @@ def exit_code(exc: BaseException) -> int:
         return EXIT_BLOWUP
     if isinstance(exc, CaseError):
         return EXIT_USAGE
+    if isinstance(exc, EnvironmentFault):
+        return EXIT_FAILED
     return EXIT_FAILED

@@ -22,7 +22,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from .errors import RunBusy
+from .errors import LockFault, RunBusy
 
 __all__ = ["write_json_atomic", "write_text_atomic", "fsync_dir", "jsonable", "RunLock",
            "file_lock", "git_commit", "utc_now"]
@@ -145,21 +145,44 @@ class RunLock:
         """Raise RunBusy if a live process holds the lock (creates nothing)."""
         import socket
 
-        if not self.path.exists():
+        self._refuse_odd_file()
+        if not os.path.lexists(self.path):
             return
         holder = self._holder()
         if self._is_stale(holder, socket.gethostname()):
             return  # acquire() will take it over
         raise RunBusy(self._held_message(holder))
 
+    def _refuse_odd_file(self):
+        """A run.lock that is not a regular file (a directory, a FIFO, a link) is
+        nothing fpd_fv wrote: refuse rather than remove what someone put there."""
+        import stat
+
+        try:
+            st = os.lstat(self.path)
+        except FileNotFoundError:
+            return
+        except OSError as exc:
+            raise LockFault(f"cannot inspect {self._where()} ({exc.strerror or exc})") \
+                from None
+        if not stat.S_ISREG(st.st_mode):
+            kind = "a directory" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+            raise LockFault(f"{self._where()} is {kind}, not a lock fpd_fv wrote; move it "
+                            f"away if no run uses this case directory")
+
+    def _where(self) -> str:
+        return f"{self.path.parent.parent.name}/{self.path.parent.name}/{self.path.name}"
+
     def acquire(self):
         import socket
 
+        self._refuse_odd_file()
         me = {"pid": os.getpid(), "host": socket.gethostname()}
         for _ in range(2):
             try:
                 fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
             except FileExistsError:
+                self._refuse_odd_file()
                 holder = self._holder()
                 if self._is_stale(holder, me["host"]):
                     self.stale = holder or {"pid": "unknown", "host": "unknown"}
@@ -197,7 +220,9 @@ class RunLock:
 
     def _holder(self):
         try:
-            holder = json.loads(self.path.read_text())
+            with open(self.path, "rb") as f:
+                data = f.read(4096)
+            holder = json.loads(data.decode("utf-8"))
         except (OSError, ValueError):
             return None
         return holder if isinstance(holder, dict) and "pid" in holder else None
@@ -214,11 +239,49 @@ class RunLock:
         self.release()
 
 
+#: the largest pid any kernel hands out (Linux: 2**22); a bigger one is impossible
+_PID_MAX = 1 << 22
+
+
 def _alive(pid) -> bool:
+    """Whether ``pid`` names a running process on this host.  A pid that cannot be
+    one (not an integer, <= 0, beyond the kernel's range) is not; a zombie (killed or
+    exited, not yet reaped by its parent: in containers whose PID 1 does not reap it
+    stays for ever) is not either."""
+    if isinstance(pid, bool):
+        return False
     try:
-        os.kill(int(pid), 0)
-    except (TypeError, ValueError, ProcessLookupError):
+        pid = int(pid)
+    except (TypeError, ValueError, OverflowError):
+        return False
+    if not 0 < pid <= _max_pid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
         return False
     except PermissionError:
-        return True
-    return True
+        pass
+    except OSError:  # e.g. EINVAL, OverflowError's kin on odd platforms
+        return False
+    return not _zombie(pid)
+
+
+def _max_pid() -> int:
+    try:
+        with open("/proc/sys/kernel/pid_max") as f:
+            return int(f.read())
+    except (OSError, ValueError):
+        return _PID_MAX
+
+
+def _zombie(pid: int) -> bool:
+    """True when /proc says ``pid`` is a zombie (state Z) or dead (X)."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            stat_line = f.read()
+    except OSError:
+        return False  # no /proc (not Linux): os.kill's answer stands
+    # "pid (comm) S ...": comm may hold spaces and parentheses, the state follows the last ")"
+    tail = stat_line.rpartition(b")")[2].split()
+    return bool(tail) and tail[0] in (b"Z", b"X")
