@@ -47,6 +47,7 @@ import dataclasses
 import difflib
 import json
 import math
+import os
 import re
 import sys
 from dataclasses import dataclass, field
@@ -63,7 +64,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 
 __all__ = [
     "CaseError", "Case", "System", "Drive", "Fluid", "Potential", "Run", "Solver", "RDParams",
-    "load_case", "CASE_FILE", "METHODS", "SCHEMES", "SOLVER_KINDS",
+    "load_case", "read_toml", "estimate_memory", "machine_memory", "CASE_FILE", "METHODS", "SCHEMES", "SOLVER_KINDS",
 ]
 
 CASE_FILE = "case.toml"
@@ -238,6 +239,13 @@ class _Key:
 
 
 _POS = dict(lo=0.0, lo_open=True)
+#: material constants: positive and at most 1e6 (a ratio of 1e6 to the solvent is
+#: already beyond what the double-precision solvers resolve; 1e300 overflows them)
+_BOUNDED = dict(lo=0.0, lo_open=True, hi=1e6)
+#: times [tau]: a step below 1e-9 tau divides to infinities (1/dt, rho/dt)
+_TIME = dict(lo=1e-9, hi=1e12)
+#: the most steps a fixed-dt run may take (t_end / dt)
+MAX_STEPS = 10**9
 
 _METHOD_KEYS = (
     _Key("name", "choice", "fpd", choices=METHODS),
@@ -258,20 +266,20 @@ _SECTIONS: dict[str, tuple[type, tuple[_Key, ...]]] = {
         _Key("F", "float", 0.5, lo=0.0),
     )),
     "fluid": (Fluid, (
-        _Key("rho", "float", 1.0, **_POS),
-        _Key("eta_s", "float", 1.0, **_POS),
-        _Key("eta_p", "float", 50.0, **_POS),
+        _Key("rho", "float", 1.0, **_BOUNDED),
+        _Key("eta_s", "float", 1.0, **_BOUNDED),
+        _Key("eta_p", "float", 50.0, **_BOUNDED),
         _Key("xi", "float", 1.0, **_POS),
     )),
     "potential": (Potential, (
-        _Key("epsilon", "float", 1.0, **_POS),
+        _Key("epsilon", "float", 1.0, **_BOUNDED),
         _Key("cutoff", "float", 1.5, lo=1.0, lo_open=True),
     )),
     "run": (Run, (
-        _Key("t_end", "float", 1500.0, **_POS),
-        _Key("dt", "float", None, optional=True, **_POS),
-        _Key("dt_init", "float", 0.05, **_POS),
-        _Key("dt_max", "float", 4.0, **_POS),
+        _Key("t_end", "float", 1500.0, **_TIME),
+        _Key("dt", "float", None, optional=True, **_TIME),
+        _Key("dt_init", "float", 0.05, **_TIME),
+        _Key("dt_max", "float", 4.0, **_TIME),
         _Key("cfl", "float", 0.5, lo=0.0, lo_open=True, hi=1.0),
         _Key("max_disp", "float", 0.1, **_POS),
         _Key("dt_growth", "float", 1.1, lo=1.0, lo_open=True),
@@ -295,8 +303,8 @@ _SECTIONS: dict[str, tuple[type, tuple[_Key, ...]]] = {
         _Key("checkpoint_every", "float", 300.0, **_POS),
     )),
     "rd": (RDParams, (
-        _Key("zeta_A", "float", None, optional=True, **_POS),
-        _Key("zeta_B", "float", None, optional=True, **_POS),
+        _Key("zeta_A", "float", None, optional=True, **_BOUNDED),
+        _Key("zeta_B", "float", None, optional=True, **_BOUNDED),
     )),
 }
 
@@ -368,40 +376,108 @@ def load_case(case_dir: str | Path) -> Case:
         hint = " (pass the directory that holds it)" if case_dir.name == CASE_FILE else ""
         raise CaseError(f"{case_dir}: is a file, not a case directory{hint}; "
                         f"a case directory holds a {CASE_FILE}")
+    if _not_utf8(case_dir):
+        raise CaseError(f"{os.fsencode(case_dir)!r}: the case directory's name is not "
+                        f"valid UTF-8 (output files record it); rename it with UTF-8 "
+                        f"characters only")
     path = case_dir / CASE_FILE
-    if not path.exists():
-        raise CaseError(f"{path}: not found; a case directory must hold a {CASE_FILE}")
-    if not path.is_file():
-        raise CaseError(f"{path}: is not a regular file")
     try:
-        data = path.read_bytes()
-    except OSError as err:
+        if not path.exists():
+            raise CaseError(f"{path}: not found; a case directory must hold a {CASE_FILE}")
+    except OSError as err:  # a case directory we may not look into
         raise CaseError(f"{path}: cannot read ({err.strerror or err})") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as err:
-        line = data[:err.start].count(b"\n") + 1
-        raise CaseError(f"{CASE_FILE}: line {line}: not UTF-8 text") from None
-    text = text.removeprefix("\ufeff")  # editors that write a byte-order mark
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise CaseError(_toml_error(err)) from None
+    raw, _ = read_toml(path, CASE_FILE)
     return _build(raw, case_dir, CASE_FILE)
 
 
 # --------------------------------------------------------------------------- internals
 
 
-def _toml_error(err: Exception) -> str:
+def _toml_error(err: Exception, name: str = CASE_FILE) -> str:
     msg = str(err)
     m = re.search(r"\s*\(at line (\d+), column (\d+)\)\s*$", msg)
     if m:
-        return f"{CASE_FILE}: line {m.group(1)}: invalid TOML ({msg[:m.start()]})"
+        return f"{name}: line {m.group(1)}: invalid TOML ({msg[:m.start()]})"
     m = re.search(r"\s*\(at end of document\)\s*$", msg)
     if m:
-        return f"{CASE_FILE}: end of file: invalid TOML ({msg[:m.start()]})"
-    return f"{CASE_FILE}: invalid TOML ({msg})"
+        return f"{name}: end of file: invalid TOML ({msg[:m.start()]})"
+    return f"{name}: invalid TOML ({msg})"
+
+
+#: Limits of what the TOML readers accept: a case or sweep file is a few hundred
+#: bytes; the limits keep a hostile or broken file from taking minutes or the memory
+#: (tomllib is quadratic in the parts of a dotted key, recursive in nesting).
+MAX_TOML_BYTES = 1 << 20
+MAX_KEY_PARTS = 16
+MAX_DEPTH = 16
+
+
+def _not_utf8(path: Path) -> bool:
+    try:
+        os.fspath(path).encode("utf-8")
+    except UnicodeEncodeError:
+        return True
+    return False
+
+
+def read_toml(path: Path, name: str, error: type = CaseError) -> tuple[dict, str]:
+    """``(table, text)`` of the TOML file ``path``; every failure (unreadable, too
+    large, not UTF-8, invalid TOML, beyond the parser's limits) is one ``error`` line
+    that starts with ``name``."""
+    path = Path(path)
+    try:
+        if not path.is_file():
+            raise error(f"{path}: is not a regular file")
+        if path.stat().st_size > MAX_TOML_BYTES:
+            raise error(f"{name}: larger than {MAX_TOML_BYTES >> 20} MiB; must be a "
+                        f"short TOML file of settings")
+        data = path.read_bytes()
+    except OSError as err:
+        raise error(f"{path}: cannot read ({err.strerror or err})") from None
+    if len(data) > MAX_TOML_BYTES:
+        raise error(f"{name}: larger than {MAX_TOML_BYTES >> 20} MiB; must be a short "
+                    f"TOML file of settings")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data[:err.start].count(b"\n") + 1
+        raise error(f"{name}: line {line}: not UTF-8 text") from None
+    text = text.removeprefix("\ufeff")  # editors that write a byte-order mark
+    for n, line in enumerate(text.splitlines(), 1):
+        head = line.split("=", 1)[0] if "=" in line else line
+        if head.lstrip().startswith("#"):
+            continue
+        if head.count(".") >= MAX_KEY_PARTS:
+            raise error(f"{name}: line {n}: a key of more than {MAX_KEY_PARTS} dotted "
+                        f"parts; must be a known key such as [run] t_end")
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise error(_toml_error(err, name)) from None
+    except RecursionError:
+        raise error(f"{name}: arrays or tables nested too deeply; must be at most "
+                    f"{MAX_DEPTH} levels") from None
+    except (ValueError, OverflowError) as err:  # e.g. an integer of thousands of digits
+        what = (f"an integer of more than {sys.get_int_max_str_digits()} digits"
+                if "integer string conversion" in str(err) else str(err))
+        raise error(f"{name}: invalid TOML ({what}); must be a number of ordinary "
+                    f"size") from None
+    _check_depth(raw, name, error)
+    return raw, text
+
+
+def _check_depth(raw, name: str, error: type) -> None:
+    """Refuse values nested deeper than MAX_DEPTH (iteratively: no recursion)."""
+    stack = [(raw, 1)]
+    while stack:
+        v, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise error(f"{name}: arrays or tables nested too deeply; must be at most "
+                        f"{MAX_DEPTH} levels")
+        if isinstance(v, Mapping):
+            stack += [(x, depth + 1) for x in v.values()]
+        elif isinstance(v, list):
+            stack += [(x, depth + 1) for x in v]
 
 
 def _num(x: float) -> str:
@@ -571,6 +647,7 @@ def _build(d: Mapping[str, Any], case_dir: Path | None, source: str) -> Case:
                        f"must be an integer > 2*({a_name} + 4*xi) = "
                        f"2*({_num(a_probe)} + 4*{_num(fluid['xi'])}) = {_num(need)} "
                        f"so that the probe and its interface fit in the box")
+    _check_memory(chk, method, sysv)
     if (method == "fpd" and sysv["phi"] > 0 and "dt_max" not in (d.get("run") or {})):
         # with host particles the default step is smaller: at L = 64, phi = 0.5 the
         # steady C_D was 153 +- 6.5 with dt_max = 4 and 192 +- 15 with dt_max = 1, and
@@ -596,8 +673,78 @@ def _build(d: Mapping[str, Any], case_dir: Path | None, source: str) -> Case:
                            f'must be <= rho/(4*eta_p) = {_num(limit)} with scheme = '
                            f'"explicit" (explicit diffusion limit)')
 
+    if run["dt"] is not None and run["t_end"] / run["dt"] > MAX_STEPS:
+        raise chk.fail(f"[run] dt = {_show(run['dt'])}: ",
+                       f"must be >= t_end/{MAX_STEPS:.0e} = {_num(run['t_end'] / MAX_STEPS)} "
+                       f"(at most {MAX_STEPS:.0e} steps)")
+
     return Case(
         method=method, scheme=scheme, solver_kind=solver_kind,
         **{s: cls(**values[s]) for s, (cls, _) in _SECTIONS.items()},
         case_dir=case_dir,
     )
+
+
+# --------------------------------------------------------------------------- memory
+
+#: bytes a run holds per lattice site (measured peak RSS at L = 128 and 512, implicit
+#: FPD about 450, RD about 105, doubled for the AMG hierarchy of a dense suspension),
+#: per particle (cell list, neighbour pairs, stress, records) and for the interpreter,
+#: NumPy, Numba and netCDF themselves
+BYTES_PER_SITE = {"fpd": 1000.0, "rd": 200.0}
+BYTES_PER_PARTICLE = 4000.0
+BYTES_BASE = 400e6
+
+
+def estimate_memory(method: str, L: int, phi: float, a_A: float, a_B: float):
+    """``(bytes, sites, particles)``: about what a run of the case holds in memory, from
+    its keys alone (no allocation; the particle count is phi L^2 / (pi a_min^2))."""
+    sites = float(L) ** 2 if L < 1e150 else math.inf
+    particles = 1.0 + phi * sites / (math.pi * min(a_A, a_B) ** 2)
+    need = (BYTES_BASE + BYTES_PER_SITE.get(method, max(BYTES_PER_SITE.values())) * sites
+            + BYTES_PER_PARTICLE * particles)
+    return need, sites, particles
+
+
+def machine_memory() -> float:
+    """Physical memory of this machine [bytes], or the cgroup limit where smaller;
+    inf where neither can be read."""
+    total = math.inf
+    try:
+        total = float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        pass
+    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            with open(path) as f:
+                total = min(total, float(f.read().strip()))
+        except (OSError, ValueError):
+            continue
+    return total
+
+
+def _bytes(n: float) -> str:
+    if not math.isfinite(n):
+        return "more than any machine has"
+    for unit, size in (("EiB", 2**60), ("PiB", 2**50), ("TiB", 2**40), ("GiB", 2**30),
+                       ("MiB", 2**20)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n:.0f} bytes"
+
+
+def _check_memory(chk: _Checker, method: str, sysv: dict) -> None:
+    """Refuse a box (or particle count) beyond this machine's memory, up front."""
+    need, sites, particles = estimate_memory(method, sysv["L"], sysv["phi"], sysv["a_A"],
+                                             sysv["a_B"])
+    have = machine_memory()
+    if need <= have:
+        return
+    per_site = BYTES_PER_SITE.get(method, max(BYTES_PER_SITE.values())) \
+        + BYTES_PER_PARTICLE * sysv["phi"] / (math.pi * min(sysv["a_A"], sysv["a_B"]) ** 2)
+    L_max = int(math.sqrt(max(have - BYTES_BASE, 0.0) / per_site))
+    L_shown = sysv["L"] if sysv["L"] < 10**30 else f"{float(sysv['L']):.3g}"
+    raise chk.fail(f"[system] L = {L_shown}: ",
+                   f"needs about {_bytes(need)} of memory ({sites:.3g} lattice sites, "
+                   f"{particles:.3g} particles), beyond this machine's {_bytes(have)}; "
+                   f"must be at most about {L_max} here")
