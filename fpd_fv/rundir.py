@@ -29,8 +29,8 @@ from pathlib import Path
 from . import __version__
 from .config import CaseError, load_case
 from .errors import (EXIT_BLOWUP, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, PROG,
-                     BlowUp, Interrupted, OutputFailure, RunBusy)
-from .files import jsonable, write_json_atomic
+                     BlowUp, EnvironmentFault, Interrupted, OutputFailure, RunBusy)
+from .files import RunLock, jsonable, write_json_atomic
 from .progress import Progress
 
 __all__ = ["OUTPUT_DIR", "SUMMARY_FILE", "LOG_FILE", "RunResult", "run_case_dir"]
@@ -84,8 +84,12 @@ def run_case_dir(case_dir, overwrite: bool = False, threads: int | None = None) 
         return _refused(str(exc))
 
     outdir = case_dir / OUTPUT_DIR
-    if outdir.exists() and not outdir.is_dir():
-        return _refused(f"{outdir} exists and is not a directory; move it away")
+    try:
+        _check_outdir(case_dir, outdir)
+    except EnvironmentFault as exc:
+        return RunResult("failed", EXIT_FAILED, str(exc))
+    except CaseError as exc:
+        return _refused(str(exc))
     extend = False
     if (outdir / SUMMARY_FILE).exists() and not overwrite:
         # a finished run is extended (not clobbered) when t_end was raised
@@ -105,20 +109,29 @@ def run_case_dir(case_dir, overwrite: bool = False, threads: int | None = None) 
         return _refused(str(exc))
     try:
         # what this version cannot run, a running case, or a checkpoint that cannot be
-        # resumed is refused here, before anything is written
+        # resumed is refused here, before anything is written; a live lock holds
+        # against --overwrite too
         check_supported(case, None if overwrite else outdir)
+        if overwrite and outdir.is_dir():
+            RunLock(outdir).check()
     except RunBusy as exc:
         return RunResult("busy", EXIT_USAGE, str(exc))
+    except EnvironmentFault as exc:
+        return RunResult("failed", EXIT_FAILED, str(exc))
     except CaseError as exc:
         return _refused(str(exc))
 
-    if overwrite and outdir.exists():
-        shutil.rmtree(outdir)
-    outdir.mkdir(exist_ok=True)
-    if extend:  # the checkpoint carries the run on; the old summary is no longer true
-        (outdir / SUMMARY_FILE).unlink()
-
-    log, handlers = _setup_logging(outdir / LOG_FILE)
+    try:
+        if overwrite and outdir.is_dir():
+            _clear(outdir)
+        outdir.mkdir(exist_ok=True)
+        if extend:  # the checkpoint carries the run on; the old summary is no longer true
+            (outdir / SUMMARY_FILE).unlink()
+        log, handlers = _setup_logging(outdir / LOG_FILE)
+    except RunBusy as exc:  # a run started between the check and the clearing
+        return RunResult("busy", EXIT_USAGE, str(exc))
+    except (OSError, EnvironmentFault) as exc:
+        return RunResult("failed", EXIT_FAILED, _os_message(exc, outdir))
     progress = Progress(case.run.t_end, every=case.run.progress_every)
     try:
         log.info("fpd_fv %s: case %s", __version__, case_dir)
@@ -157,9 +170,66 @@ def run_case_dir(case_dir, overwrite: bool = False, threads: int | None = None) 
                          f"{outdir / LOG_FILE})")
     finally:
         for h in handlers:
+            if isinstance(h, _WarningsToLog):
+                h.restore()
+                continue
             log.removeHandler(h)
             h.close()
     return RunResult("done", EXIT_OK, None, summary, path)
+
+
+def _os_message(exc: BaseException, path: Path) -> str:
+    if isinstance(exc, OSError):
+        where = exc.filename if exc.filename else path
+        return f"{where}: cannot write ({exc.strerror or exc}); nothing was changed"
+    return str(exc)
+
+
+def _check_outdir(case_dir: Path, outdir: Path) -> None:
+    """Raise CaseError (a file in the way: bad input) or EnvironmentFault (a link that
+    leads nowhere or loops, a directory that cannot be written) before anything is
+    written."""
+    import os
+    import stat
+
+    try:
+        st = os.lstat(outdir)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise EnvironmentFault(f"{outdir}: cannot inspect ({exc.strerror or exc})") from None
+    if st is not None and stat.S_ISLNK(st.st_mode):
+        try:
+            os.stat(outdir)
+        except FileNotFoundError:
+            raise EnvironmentFault(f"{outdir} is a symbolic link to {os.readlink(outdir)!r}, "
+                                   f"which does not exist; create the target or remove the "
+                                   f"link") from None
+        except OSError as exc:
+            raise EnvironmentFault(f"{outdir} is a symbolic link that cannot be followed "
+                                   f"({exc.strerror or exc}); remove the link") from None
+    if outdir.exists() and not outdir.is_dir():
+        raise CaseError(f"{outdir} exists and is not a directory; move it away")
+    target = outdir if outdir.is_dir() else case_dir
+    if not os.access(target, os.W_OK | os.X_OK):
+        raise EnvironmentFault(f"{target}: cannot write (permission denied); nothing was "
+                               f"changed")
+
+
+def _clear(outdir: Path) -> None:
+    """--overwrite: empty ``outdir`` while holding its run.lock, so that a run
+    starting meanwhile is refused rather than deleted under it."""
+    lock = RunLock(outdir).acquire()
+    try:
+        for entry in outdir.iterdir():
+            if entry == lock.path:
+                continue
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+    finally:
+        lock.release()
 
 
 class _QuietFileHandler(logging.FileHandler):
@@ -185,7 +255,28 @@ def _setup_logging(logfile: Path) -> tuple[logging.Logger, list[logging.Handler]
     to_console.addFilter(lambda record: not getattr(record, "file_only", False))
     for h in (to_file, to_console):
         log.addHandler(h)
-    return log, [to_file, to_console]
+    return log, [to_file, to_console, _WarningsToLog(log)]
+
+
+class _WarningsToLog:
+    """While a run lasts, Python warnings (numpy's RuntimeWarnings of a degenerate
+    case) go to run.log as one line each, not to the terminal with source lines."""
+
+    def __init__(self, log: logging.Logger):
+        import warnings
+
+        self._warnings = warnings
+        self._old = warnings.showwarning
+        self._log = log
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            log.warning("%s: %s (%s:%d)", category.__name__, message, Path(filename).name,
+                        lineno, extra=_FILE_ONLY)
+
+        warnings.showwarning = show
+
+    def restore(self):
+        self._warnings.showwarning = self._old
 
 
 def _can_extend(outdir: Path, case) -> bool:
