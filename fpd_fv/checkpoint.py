@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import shutil
 import zipfile
+from zlib import error as zlib_error
 from pathlib import Path
 
 import numpy as np
@@ -76,37 +78,107 @@ def _read(path: Path):
             data = {k: z[k] for k in z.files}
         meta = json.loads(str(data.pop("__meta__")))
         return meta, data
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError, json.JSONDecodeError,
+            RecursionError, MemoryError, zlib_error) as exc:
         raise CheckpointError(f"{path.name}: unreadable checkpoint ({type(exc).__name__}: {exc})") from None
 
 
 def exists(outdir) -> bool:
     outdir = Path(outdir)
-    return (outdir / NAME).exists() or (outdir / PREV).exists()
+    return any(os.path.lexists(outdir / name) for name in (NAME, PREV))
 
 
-def load(outdir, case):
+#: JSON entries of the run loop's state: name -> what their values must be
+_JSON_ENTRIES = ("loop.kinds", "loop.counts")
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def validate(meta, state: dict, case, template: dict | None = None) -> None:
+    """Raise CheckpointError (the reason, without the file name) unless ``meta`` and
+    ``state`` are a complete checkpoint of ``case``.
+
+    ``template``: key -> array of a fresh run of the case (the method's state and the
+    loop's scalars); every key of it must be present with the same shape, a numeric
+    type and no NaN (the method's arrays finite).
+    """
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"meta is a JSON {type(meta).__name__}, not an object")
+    step, t = meta.get("step"), meta.get("t")
+    if not _is_int(step) or step < 0:
+        raise CheckpointError(f"meta step = {step!r}: must be an integer >= 0")
+    if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) \
+            or t < 0:
+        raise CheckpointError(f"meta t = {t!r}: must be a finite number >= 0")
+    for key in ("m.t", "m.nstep"):
+        if key not in state or np.ndim(state[key]) != 0:
+            raise CheckpointError(f"{key} missing or not a scalar")
+    if int(state["m.nstep"]) != step or float(state["m.t"]) != float(t):
+        raise CheckpointError("the state's step and time disagree with its meta")
+    for key in _JSON_ENTRIES:
+        try:
+            d = json.loads(str(state[key]))
+        except KeyError:
+            raise CheckpointError(f"{key} missing") from None
+        except (ValueError, RecursionError):
+            raise CheckpointError(f"{key} is not JSON") from None
+        if not isinstance(d, dict) or not all(_is_int(v) and v >= 0 for v in d.values()):
+            raise CheckpointError(f"{key} must map names to counts >= 0")
+    for key, ref in (template or {}).items():
+        if key not in state:
+            raise CheckpointError(f"{key} missing")
+        v, ref = np.asarray(state[key]), np.asarray(ref)
+        if v.shape != ref.shape:
+            raise CheckpointError(f"{key} has shape {v.shape}, the case needs {ref.shape}")
+        if v.dtype.kind not in "biuf" or (ref.dtype.kind == "f" and v.dtype.kind != "f"):
+            raise CheckpointError(f"{key} has type {v.dtype}, the case needs {ref.dtype}")
+        if v.dtype.kind == "f":
+            bad = ~np.isfinite(v) if key.startswith("m.") else np.isnan(v)
+            if bad.any():
+                raise CheckpointError(f"{key} holds non-finite values")
+
+
+def load(outdir, case, template: dict | None = None, apply=None):
     """Return ``(meta, state)`` of the newest usable checkpoint in ``outdir``.
 
-    A corrupt newest generation falls back to the previous one (and says so in the
-    returned ``meta["fallback"]``); a checkpoint of a different case is refused.
+    Each generation is validated completely (:func:`validate` against ``template``)
+    and, with ``apply(meta, state)``, used: a generation that fails either falls back
+    to the previous one (the returned ``meta["fallback"]`` says why); a checkpoint of
+    a different case is refused; none usable raises CheckpointError naming the files
+    and suggesting --overwrite.
     """
     outdir = Path(outdir)
     errors = []
     for name in (NAME, PREV):
         path = outdir / name
-        if not path.exists():
+        if not os.path.lexists(path):
             continue
         try:
             meta, state = _read(path)
+            if isinstance(meta, dict) and "case_fingerprint" in meta \
+                    and meta.get("case_fingerprint") != fingerprint(case):
+                raise CheckpointError(
+                    f"output/{name} was written for a different case.toml (only [run] t_end, "
+                    f"progress_every and log_every may change on resume); use --overwrite "
+                    f"to start over")
+            try:
+                validate(meta, state, case, template)
+                if meta.get("case_fingerprint") is None:
+                    raise CheckpointError("meta has no case fingerprint")
+                if apply is not None:
+                    apply(meta, state)
+            except CheckpointError as exc:
+                raise CheckpointError(f"{name}: does not fit the case ({exc})") from None
+            except Exception as exc:  # noqa: BLE001 - a state the method cannot take
+                raise CheckpointError(f"{name}: does not fit the case ({type(exc).__name__}: "
+                                      f"{exc})") from None
         except CheckpointError as exc:
+            if "different case.toml" in str(exc):
+                raise
             errors.append(str(exc))
             continue
-        if meta.get("case_fingerprint") != fingerprint(case):
-            raise CheckpointError(
-                f"output/{name} was written for a different case.toml (only [run] t_end, "
-                f"progress_every and log_every may change on resume); use --overwrite "
-                f"to start over")
         if errors:
             meta["fallback"] = errors
         return meta, state

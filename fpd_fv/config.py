@@ -242,8 +242,9 @@ _POS = dict(lo=0.0, lo_open=True)
 #: material constants: positive and at most 1e6 (a ratio of 1e6 to the solvent is
 #: already beyond what the double-precision solvers resolve; 1e300 overflows them)
 _BOUNDED = dict(lo=0.0, lo_open=True, hi=1e6)
-#: times [tau]: a step below 1e-9 tau divides to infinities (1/dt, rho/dt)
-_TIME = dict(lo=1e-9, hi=1e12)
+#: times [tau]: positive; below MIN_TIME a step divides to infinities (1/dt, rho/dt)
+_TIME = _POS
+MIN_TIME = 1e-9
 #: the most steps a fixed-dt run may take (t_end / dt)
 MAX_STEPS = 10**9
 
@@ -673,6 +674,11 @@ def _build(d: Mapping[str, Any], case_dir: Path | None, source: str) -> Case:
                            f'must be <= rho/(4*eta_p) = {_num(limit)} with scheme = '
                            f'"explicit" (explicit diffusion limit)')
 
+    for key in ("t_end", "dt", "dt_init", "dt_max"):
+        if run[key] is not None and run[key] < MIN_TIME:
+            raise chk.fail(f"[run] {key} = {_show(run[key])}: ",
+                           f"must be >= {MIN_TIME:g} (a shorter time step divides to "
+                           f"infinities)")
     if run["dt"] is not None and run["t_end"] / run["dt"] > MAX_STEPS:
         raise chk.fail(f"[run] dt = {_show(run['dt'])}: ",
                        f"must be >= t_end/{MAX_STEPS:.0e} = {_num(run['t_end'] / MAX_STEPS)} "

@@ -143,11 +143,27 @@ def check_supported(case, outdir=None, table=None):
         try:
             RunLock(outdir).check()
             if checkpoint.exists(outdir):
-                checkpoint.load(outdir, case)
+                checkpoint.load(outdir, case, template=_template(case, table))
         except RunBusy as exc:
             raise RunBusy(f"{where}: {exc}") from None
         except CheckpointError as exc:
             raise CaseError(f"{where}: {exc}") from None
+
+
+#: the run loop's scalars carried by a checkpoint (Runner.loop)
+LOOP_KEYS = ("dt", "dt_min", "dt_max", "next_particles", "next_fields", "next_means", "wall")
+
+
+def _template(case, table=None) -> dict:
+    """key -> array of a fresh run of ``case``: what a checkpoint of it must hold (the
+    method's state at its shapes, the loop's scalars); built from the method itself,
+    so the check knows every method's state without naming one."""
+    pos, radius, _ = initial_state(case)
+    m = get_method(case.method)(case, pos, radius, interactions_for(case, radius),
+                                DragTable() if table is None else table)
+    d = {f"m.{k}": np.asarray(v) for k, v in m.state_dict().items()}
+    d.update({f"loop.{k}": np.asarray(0.0) for k in LOOP_KEYS})
+    return d
 
 
 def _check_start(case):
@@ -283,10 +299,18 @@ class Runner:
                              f"{kept}")
 
     def _resume(self):
-        meta, st = checkpoint.load(self.outdir, self.case)
+        template = {f"m.{k}": np.asarray(v) for k, v in self.m.state_dict().items()}
+        template.update({f"loop.{k}": np.asarray(0.0) for k in LOOP_KEYS})
+
+        def apply(meta, st):
+            self.m.load_state_dict({k[2:]: v for k, v in st.items() if k.startswith("m.")})
+
+        try:
+            meta, st = checkpoint.load(self.outdir, self.case, template=template, apply=apply)
+        except CheckpointError as exc:
+            raise CaseError(f"{self.outdir.parent.name}/output: {exc}") from None
         for msg in meta.get("fallback", []):
             log.warning("newest checkpoint unusable (%s); resuming from the previous one", msg)
-        self.m.load_state_dict({k[2:]: v for k, v in st.items() if k.startswith("m.")})
         for k in self.loop:
             self.loop[k] = float(st[f"loop.{k}"])
         self.kinds = json.loads(str(st["loop.kinds"]))
