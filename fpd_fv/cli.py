@@ -22,7 +22,8 @@ from typing import Callable, Sequence
 
 from fpd_fv import __version__
 from fpd_fv.config import CASE_FILE
-from fpd_fv.errors import EXIT_OK, EXIT_USAGE, PROG, error
+from fpd_fv.errors import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, PROG,
+                           CaseError, EnvironmentFault, error, exit_code)
 from fpd_fv.rundir import OUTPUT_DIR, RunResult, run_case_dir
 
 __all__ = ["main", "run_command", "subcommand", "SUBCOMMANDS"]
@@ -48,11 +49,40 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _call(handler: Callable[[list[str]], int], argv: list[str]) -> int:
+    """Run ``handler``; whatever escapes it is one error line, never a traceback:
+    CaseError exit 2 (bad input), an environment fault or OSError exit 1."""
+    import warnings
+
+    old_show = warnings.showwarning
+    warnings.showwarning = _one_line_warning
     try:
         return handler(argv)
     except SystemExit as exc:  # argparse: --help, or a usage error it printed
         code = exc.code
         return code if isinstance(code, int) else (EXIT_OK if code is None else EXIT_USAGE)
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (CaseError, EnvironmentFault) as exc:
+        error(str(exc))
+        return exit_code(exc)
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        error(f"{where}{exc.strerror or exc}; nothing more was written")
+        return EXIT_FAILED
+    except MemoryError:
+        error("out of memory")
+        return EXIT_FAILED
+    except Exception as exc:  # noqa: BLE001 - the last line of defence: one line
+        error(f"internal error: {type(exc).__name__}: {exc}")
+        return EXIT_FAILED
+    finally:
+        warnings.showwarning = old_show
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """A Python warning as one line, without the source line it came from."""
+    print(f"{PROG}: warning: {message}", file=sys.stderr)
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 from pathlib import Path
@@ -42,8 +43,21 @@ def sweep_main(argv: list[str]) -> int:
                          "another sweep instead of running them (repeatable)")
     args = ap.parse_args(argv)
     if args.workers is not None and args.workers < 1:
-        error("--workers must be >= 1")
+        error(f"--workers {args.workers}: must be an integer >= 1")
         return EXIT_USAGE
+    if not (math.isfinite(args.status_every) and args.status_every > 0):
+        error(f"--status-every {args.status_every}: must be a finite number > 0 (seconds)")
+        return EXIT_USAGE
+    if args.scheduler is not None:
+        try:
+            _check_scheduler(args.scheduler)
+        except CaseError as exc:
+            error(str(exc))
+            return EXIT_USAGE
+        except OSError as exc:
+            error(f"--scheduler {args.scheduler}: cannot connect ({exc.strerror or exc}); "
+                  f"start the scheduler or fix the address; nothing was written")
+            return EXIT_FAILED
     try:
         sweep = load_sweep(args.sweep_dir)
     except CaseError as exc:
@@ -80,6 +94,29 @@ def sweep_main(argv: list[str]) -> int:
         for sig, h in old.items():
             signal.signal(sig, h)
     return EXIT_OK if res.ok else EXIT_FAILED
+
+
+#: seconds to wait for the scheduler's port before giving up
+SCHEDULER_TIMEOUT = 5.0
+
+
+def _check_scheduler(address: str) -> None:
+    """Raise CaseError for an address that is not ``[tcp://]HOST:PORT`` and OSError
+    when nothing listens there, before any point directory is written."""
+    import socket
+    from urllib.parse import urlsplit
+
+    text = address if "://" in address else f"tcp://{address}"
+    try:
+        parts = urlsplit(text)
+        host, port, scheme = parts.hostname, parts.port, parts.scheme
+    except ValueError:
+        host = port = scheme = None
+    if not host or port is None or scheme not in ("tcp", "tls"):
+        raise CaseError(f"--scheduler {address}: must be an address tcp://HOST:PORT "
+                        f"(e.g. tcp://127.0.0.1:8786)")
+    with socket.create_connection((host, port), timeout=SCHEDULER_TIMEOUT):
+        pass
 
 
 def collect_main(argv: list[str]) -> int:

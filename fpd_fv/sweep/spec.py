@@ -12,12 +12,13 @@ import copy
 import itertools
 import json
 import math
+import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..config import Case, CaseError
+from ..config import Case, CaseError, read_toml
 from ..files import write_text_atomic
 
 if sys.version_info >= (3, 11):
@@ -29,6 +30,8 @@ __all__ = ["SWEEP_FILE", "SweepError", "Point", "Sweep", "load_sweep", "parse_sw
            "short_name", "case_toml", "sweep_toml", "write_sweep"]
 
 SWEEP_FILE = "sweep.toml"
+#: the most points one sweep may have
+MAX_POINTS = 10000
 
 
 class SweepError(CaseError):
@@ -106,6 +109,14 @@ def _fmt(v: Any) -> str:
     return safe
 
 
+_SWEEP_KEYS = ("dims",)
+
+
+def _short(v: Any) -> str:
+    s = json.dumps(v, default=str)
+    return s if len(s) <= 40 else s[:36] + "..."
+
+
 # ----------------------------------------------------------------------------- sweep
 
 
@@ -146,14 +157,25 @@ def load_sweep(sweep_dir) -> Sweep:
     (raises :class:`SweepError`, nothing is written)."""
     sweep_dir = Path(sweep_dir)
     path = sweep_dir / SWEEP_FILE
-    if not path.is_file():
-        raise SweepError(f"{path}: not found; a sweep directory must hold a {SWEEP_FILE}")
-    text = path.read_text(encoding="utf-8").removeprefix("\ufeff")
     try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise SweepError(f"{SWEEP_FILE}: invalid TOML ({err})") from None
-    return parse_sweep(raw, sweep_dir, text)
+        found = os.path.lexists(path)
+    except OSError:
+        found = False
+    if not found:
+        raise SweepError(f"{path}: not found; a sweep directory must hold a {SWEEP_FILE}")
+    raw, text = read_toml(path, SWEEP_FILE, SweepError)
+    sweep = parse_sweep(raw, sweep_dir, text)
+    _check_point_dirs(sweep)
+    return sweep
+
+
+def _check_point_dirs(sweep: "Sweep") -> None:
+    """Refuse a sweep whose point directory is taken by something else (a file, a
+    dangling link), before any point is written."""
+    for d in sweep.point_dirs():
+        if os.path.lexists(d) and not d.is_dir():
+            raise SweepError(f"{d}: exists and is not a directory, where the point "
+                             f"{d.name} must go; move it away")
 
 
 def parse_sweep(raw: dict, sweep_dir, text: str = "") -> Sweep:
@@ -163,6 +185,13 @@ def parse_sweep(raw: dict, sweep_dir, text: str = "") -> Sweep:
         if k not in allowed:
             raise SweepError(f"{SWEEP_FILE}: unknown table [{k}] (allowed: "
                              f"{', '.join(allowed)})")
+    for k in ("sweep", "grid"):
+        if k in raw and not isinstance(raw[k], dict):
+            raise SweepError(f"{SWEEP_FILE}: {k} = {_short(raw[k])}: must be a table [{k}]")
+    for k in raw.get("sweep", {}):
+        if k not in _SWEEP_KEYS:
+            raise SweepError(f"{SWEEP_FILE}: unknown key [sweep] {k} (allowed: "
+                             f"{', '.join(_SWEEP_KEYS)})")
     base = raw.get("base", {})
     if not isinstance(base, dict):
         raise SweepError(f"{SWEEP_FILE}: [base] must be a table (a case.toml)")
@@ -198,6 +227,10 @@ def parse_sweep(raw: dict, sweep_dir, text: str = "") -> Sweep:
             q[sk] = v
         pts.append(q)
 
+    n_points = len(pts) * math.prod(len(v) for _, v in grid)
+    if n_points > MAX_POINTS:
+        raise SweepError(f"{SWEEP_FILE}: [grid] and [[points]] make {n_points} points; must "
+                         f"be at most {MAX_POINTS}")
     combos = []
     for p in pts:
         for values in itertools.product(*[v for _, v in grid]):
@@ -235,8 +268,12 @@ def parse_sweep(raw: dict, sweep_dir, text: str = "") -> Sweep:
         dims = ([short_name(*sk) for sk in varying if sk[0] not in _CONTROL]
                 or [short_name(*sk) for sk in varying] or [short_name(*sk) for sk in order])
     else:
-        if not isinstance(dims_raw, list):
-            raise SweepError(f"{SWEEP_FILE}: [sweep] dims must be a list of keys")
+        if not isinstance(dims_raw, list) or not all(isinstance(n, str) for n in dims_raw):
+            raise SweepError(f"{SWEEP_FILE}: [sweep] dims = {_short(dims_raw)}: must be a "
+                             f"list of key names (strings such as \"phi\")")
+        if len(set(dims_raw)) != len(dims_raw):
+            raise SweepError(f"{SWEEP_FILE}: [sweep] dims = {_short(dims_raw)}: names a "
+                             f"key twice")
         dims = []
         for n in dims_raw:
             sk = _resolve(n, "[sweep] dims")
