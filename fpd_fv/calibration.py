@@ -14,7 +14,7 @@ import json
 import math
 from pathlib import Path
 
-from .errors import EXIT_FAILED, EXIT_OK, EXIT_USAGE, error
+from .errors import EXIT_FAILED, EXIT_OK, EXIT_USAGE, CaseError, error
 from .files import git_commit, utc_now, write_json_atomic
 from .friction import CALIBRATION_F, TABLE_PATH, load_table, merge, save_table
 
@@ -96,16 +96,29 @@ def main(argv) -> int:
     args = p.parse_args(argv)
     if not args.L and not args.from_summary:
         p.error("give --L (runs) or --from-summary (finished runs)")
-    if any(L < 16 for L in args.L) or args.t_factor <= 0:
-        error("--L must be >= 16 and --t-factor > 0")
+    if any(L < 16 for L in args.L) or not (math.isfinite(args.t_factor)
+                                            and args.t_factor > 0):
+        error(f"--L {' '.join(map(str, args.L))} --t-factor {args.t_factor}: --L must be "
+              f"integers >= 16 and --t-factor a finite number > 0")
+        return EXIT_USAGE
+    for L in args.L:  # every case checked before the first run writes anything
+        for sp in args.species:
+            try:
+                calibration_case(L, sp, args.t_factor)
+            except CaseError as exc:
+                error(f"--L {L} (species {sp}): {exc}")
+                return EXIT_USAGE
+    if args.table is not None and not args.table.parent.is_dir():
+        error(f"--table {args.table}: the folder {args.table.parent} does not exist")
         return EXIT_USAGE
     table_path = TABLE_PATH if args.table is None else args.table
     if args.from_summary:
         try:
             entries = [entry_from_summary(json.loads(f.read_text(encoding="utf-8")))
                        for f in args.from_summary]
-        except (OSError, ValueError, KeyError) as exc:
-            error(f"--from-summary: {exc}")
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+            error(f"--from-summary: {' '.join(str(exc).split())} (must be summary.json "
+                  f"files of lone-particle FPD runs)")
             return EXIT_USAGE
         save_table(merge(load_table(table_path), entries), table_path)
         for e in entries:

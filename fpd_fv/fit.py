@@ -331,13 +331,19 @@ def fit_main(argv: list[str]) -> int:
     except ValueError:
         error("--where takes KEY=VALUE, --phi-min and --phi-max [METHOD=]PHI")
         return EXIT_USAGE
+    if not all(math.isfinite(v) and 0.0 <= v <= 1.0 for v in (*pm.values(), *px.values())):
+        error("--phi-min, --phi-max: PHI must be a finite area fraction in [0, 1]")
+        return EXIT_USAGE
+    if args.out is not None and not args.out.parent.is_dir():
+        error(f"--out {args.out}: the folder {args.out.parent} does not exist")
+        return EXIT_USAGE
     if not src.exists():
         error(f"{src}: no such sweep directory or file")
         return EXIT_USAGE
     try:
         rows = _read_rows(src)
     except Exception as exc:  # noqa: BLE001 - SweepError, a bad CSV
-        error(str(exc))
+        error(" ".join(str(exc).split()) or type(exc).__name__)
         return EXIT_USAGE
     res = fit_rows(rows, args.by, where, pm or 0.0, args.mode, phi_max=px or math.inf)
     base = src if src.is_dir() else src.parent

@@ -238,6 +238,36 @@ def _analyze(run, lags, transient, figures):
     return res
 
 
+def _damaged_input(case_dir: Path) -> str | None:
+    """One line naming the first damaged input of ``analyze`` (a netCDF file that does
+    not open or lacks a variable, a summary.json that is not a JSON object), or None."""
+    import xarray as xr
+
+    out = case_dir if (case_dir / "probe.nc").exists() else case_dir / "output"
+    need = {"probe.nc": ("t", "x"), "means.nc": (), "particles.nc": ()}
+    for name, variables in need.items():
+        path = out / name
+        if not path.exists():
+            continue
+        try:
+            with xr.open_dataset(path) as ds:
+                missing = [v for v in variables if v not in ds.variables]
+        except Exception as exc:  # noqa: BLE001 - any backend's complaint
+            return (f"{path}: not a readable netCDF file ({type(exc).__name__}); must be "
+                    f"the output of a run")
+        if missing:
+            return f"{path}: lacks the variable {missing[0]}; must be the output of a run"
+    path = out / "summary.json"
+    if path.exists():
+        try:
+            summary = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError, RecursionError) as exc:
+            return f"{path}: not a readable JSON summary ({type(exc).__name__})"
+        if not isinstance(summary, dict):
+            return f"{path}: a JSON {type(summary).__name__}, must be an object"
+    return None
+
+
 def main(argv=None) -> int:
     """``fpd_fv analyze CASE_DIR [--lags L1 L2 ...] [--transient auto|FRACTION]
     [--no-figures]``; exit 0 done, 1 analysis failed, 2 bad usage / no run."""
@@ -262,6 +292,14 @@ def main(argv=None) -> int:
             print(f'fpd_fv: error: --transient {args.transient}: must be "auto" or a '
                   "fraction in [0, 1)", file=sys.stderr)
             return 2
+    if not all(math.isfinite(x) and x > 0 for x in args.lags):
+        print(f"fpd_fv: error: --lags {' '.join(map(str, args.lags))}: must be finite "
+              f"numbers > 0 (probe travel in probe radii)", file=sys.stderr)
+        return 2
+    bad = _damaged_input(Path(args.case_dir))
+    if bad:
+        print(f"fpd_fv: error: {bad}", file=sys.stderr)
+        return 2
     try:
         res = analyze(args.case_dir, lags=args.lags, transient=transient,
                       figures=not args.no_figures)
@@ -269,7 +307,8 @@ def main(argv=None) -> int:
         print(f"fpd_fv: error: {exc}", file=sys.stderr)
         return 2
     except Exception as exc:  # noqa: BLE001 - one line for the user
-        print(f"fpd_fv: error: analysis failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        msg = " ".join(str(exc).split())
+        print(f"fpd_fv: error: analysis failed: {type(exc).__name__}: {msg}", file=sys.stderr)
         return 1
     if res["stuck"]:
         head = "probe stuck (no C_D)"

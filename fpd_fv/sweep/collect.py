@@ -12,7 +12,7 @@ from pathlib import Path
 from ..files import utc_now, write_text_atomic
 from ..rundir import OUTPUT_DIR, SUMMARY_FILE
 from .points import FAILED_FILE, point_status
-from .spec import Sweep, load_sweep
+from .spec import SweepError, Sweep, load_sweep
 
 __all__ = ["TABLE_COLUMNS", "collect_rows", "collect"]
 
@@ -76,7 +76,13 @@ def collect_rows(sweep: Sweep) -> list[dict]:
         row["error"] = None
         sp = d / OUTPUT_DIR / SUMMARY_FILE
         if row["status"] == "finished":
-            s = json.loads(sp.read_text(encoding="utf-8"))
+            try:
+                s = json.loads(sp.read_text(encoding="utf-8"))
+                if not isinstance(s, dict):
+                    raise ValueError(f"a JSON {type(s).__name__}, not an object")
+            except (OSError, ValueError, RecursionError) as exc:
+                raise SweepError(f"{sp}: not a readable summary ({exc}); run the point "
+                                 f"again with --overwrite or remove its output/") from None
             for k in TABLE_COLUMNS:
                 row[k] = s.get(k)
             row["phi_realised"] = s.get("phi")
