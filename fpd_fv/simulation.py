@@ -11,6 +11,7 @@ given to the Runner times the loop's sections.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import logging
@@ -258,7 +259,10 @@ class Runner:
                      "dt_min": math.inf, "dt_max": 0.0, "next_particles": 0.0,
                      "next_fields": 0.0,
                      # probe-frame maps start after the start transient of this run
-                     "next_means": r.transient * r.t_end, "wall": 0.0}
+                     "next_means": r.transient * r.t_end, "wall": 0.0,
+                     # compensation of the adaptive clock's sum (_clock); optional in
+                     # a checkpoint (those of earlier versions lack it)
+                     "t_comp": 0.0}
         self.kinds = {}
         self.last_good = None  # (step, t) of the newest checkpoint on disk
         self._in_loop = False
@@ -312,7 +316,8 @@ class Runner:
         for msg in meta.get("fallback", []):
             log.warning("newest checkpoint unusable (%s); resuming from the previous one", msg)
         for k in self.loop:
-            self.loop[k] = float(st[f"loop.{k}"])
+            if f"loop.{k}" in st or k in LOOP_KEYS:
+                self.loop[k] = float(st[f"loop.{k}"])
         self.kinds = json.loads(str(st["loop.kinds"]))
         log.info("resumed from checkpoint at step %d, t = %.6g", meta["step"], meta["t"])
         return json.loads(str(st["loop.counts"]))
@@ -327,8 +332,8 @@ class Runner:
     def _trace_due(self, t):
         """Whether the records after a step ending at ``t`` read the pair stress."""
         o, loop = self.case.output, self.loop
-        return (o.particles_every > 0 and t >= loop["next_particles"]) \
-            or t >= loop["next_means"]
+        return (o.particles_every > 0 and _due(t, loop["next_particles"])) \
+            or _due(t, loop["next_means"])
 
     def _records(self, info):
         m, o, out, loop = self.m, self.case.output, self.out, self.loop
@@ -336,13 +341,13 @@ class Runner:
             out.probe(info.t, info.dt, info.probe_x, info.probe_y, info.probe_vx,
                       info.probe_vy, info.fluid_fx, info.fluid_fy, info.solid_fx, info.solid_fy)
         t = m.t
-        if o.particles_every > 0 and t >= loop["next_particles"]:
+        if o.particles_every > 0 and _due(t, loop["next_particles"]):
             out.particles(t, m.pos, m.vel, self._trace())
             loop["next_particles"] = _next(loop["next_particles"], o.particles_every, t)
-        if m.has_fields and o.fields_every > 0 and t >= loop["next_fields"]:
+        if m.has_fields and o.fields_every > 0 and _due(t, loop["next_fields"]):
             out.fields(t, **m.fields())
             loop["next_fields"] = _next(loop["next_fields"], o.fields_every, t)
-        if info is not None and t >= loop["next_means"]:
+        if info is not None and _due(t, loop["next_means"]):
             out.means.add(t, np.mod(m.pos, self.case.system.L), self._trace(),
                           **m.mean_fields())
             loop["next_means"] = _next(loop["next_means"], o.means_every, t)
@@ -433,13 +438,17 @@ class Runner:
                 self.checkpoint()
                 raise Interrupted(self.stop.signum, m.nstep, m.t)
             h, dt_next = self.dt.choose(loop["dt"], m, m.t, r.t_end)
+            t_next = self._clock(m.t, h, r.t_end)
             if m.interactions is not None:  # the pair stress only where a record reads it
-                m.interactions.want_stress = self._trace_due(m.t + h)
+                m.interactions.want_stress = self._trace_due(t_next)
             if timers is None:
                 info = m.step(h)
             else:
                 with timers.section("step"):
                     info = m.step(h)
+            # the clock is the loop's, not the method's running sum (see _clock)
+            m.t = t_next
+            info = dataclasses.replace(info, t=t_next)
             self._guard(info, h)
             loop["dt_min"] = min(loop["dt_min"], h)
             loop["dt_max"] = max(loop["dt_max"], h)
@@ -464,6 +473,26 @@ class Runner:
             loop["dt"] = dt_next
             if time.perf_counter() - self.last_checkpoint > every:
                 self.checkpoint()
+
+    def _clock(self, t, h, t_end):
+        """The time after a step ``h`` from ``t``, exact rather than a running sum.
+
+        A fixed dt: ``(k + 1) * dt`` with ``k = round(t / dt)`` the steps taken (a
+        running sum of dt = 0.01 reads 2.99999999999998 after 300 steps, so records
+        would land a step late).  Adaptive: the compensated (Kahan) sum, carried in
+        ``loop["t_comp"]`` (checkpointed).  A step that reaches ``t_end`` to rounding
+        lands on it.
+        """
+        fixed = self.dt.fixed
+        if fixed is not None and h == fixed:
+            t_next = (round(t / fixed) + 1) * fixed
+        else:
+            y = h - self.loop["t_comp"]
+            t_next = t + y
+            self.loop["t_comp"] = (t_next - t) - y
+        if t_next >= t_end * (1 - 1e-12):
+            t_next, self.loop["t_comp"] = t_end, 0.0
+        return t_next
 
     def _log_header(self, resumed):
         case, m, r = self.case, self.m, self.case.run
@@ -509,9 +538,20 @@ class Runner:
         return summary
 
 
+#: relative rounding that still counts as "on time" for a record schedule: the exact
+#: clock is k * dt (half an ulp off), a schedule time s + k * every likewise
+_ROUNDING = 1e-12
+
+
+def _due(t, scheduled):
+    """Whether a record scheduled at ``scheduled`` is due at the clock time ``t``."""
+    return t >= scheduled - _ROUNDING * abs(scheduled)
+
+
 def _next(scheduled, every, t):
-    """The next time on the schedule ``scheduled + k * every`` that lies beyond ``t``."""
-    k = math.floor((t - scheduled) / every) + 1
+    """The next time on the schedule ``scheduled + k * every`` that lies beyond ``t``
+    (a time within rounding of ``t`` counts as ``t``, so it is not repeated)."""
+    k = math.floor((t - scheduled) / every + _ROUNDING) + 1
     return scheduled + k * every
 
 
