@@ -1,5 +1,5 @@
 """The bad-input corpus (tests/bad_cases/, see its README): every entry is refused by
-``python -m fpd_fv`` with exit status 2 and one stderr line naming the file, the key
+``python -m fpd_fv`` with exit status 2 (1 for an environment fault) and one stderr line naming the file, the key
 and what is allowed, no traceback, and leaves the case directory byte-for-byte (bytes,
 modes, mtimes, listing) as it was."""
 import importlib
@@ -15,7 +15,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 CORPUS = Path(__file__).resolve().parent / "bad_cases"
-META = ("expect.txt", "args.txt", "setup.py", "README.md")
+META = ("expect.txt", "args.txt", "setup.py", "status.txt", "README.md")
 ENTRIES = sorted(p.name for p in CORPUS.iterdir() if (p / "expect.txt").is_file())
 
 #: the case of ctx.tiny_output (the checkpoint entries carry the same case.toml)
@@ -105,11 +105,14 @@ def test_bad_input_is_refused_cleanly(name, tmp_path, ctx):
     expect = [s for s in (entry / "expect.txt").read_text().splitlines()
               if s.strip() and not s.startswith("#")]
 
+    status = 2
+    if (entry / "status.txt").exists():  # 1: an environment fault rather than bad input
+        status = int((entry / "status.txt").read_text().strip())
     before = snapshot(case)
     proc = fpd_fv(*args, cwd=tmp_path)
     after = snapshot(case)
 
-    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    assert proc.returncode == status, (proc.returncode, proc.stderr)
     assert proc.stdout == ""
     assert "Traceback" not in proc.stderr
     lines = proc.stderr.strip().splitlines()
