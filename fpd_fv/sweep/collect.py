@@ -22,7 +22,7 @@ from ..files import utc_now, write_text_atomic
 from ..rundir import OUTPUT_DIR, SUMMARY_FILE
 from ..analysis.drag import CONVERGED_TRAVEL
 from .points import FAILED_FILE, point_status
-from .spec import Sweep, load_sweep
+from .spec import SweepError, Sweep, load_sweep
 
 __all__ = ["TABLE_COLUMNS", "SEED_COLUMNS", "collect_rows", "seed_means", "collect"]
 
@@ -118,8 +118,14 @@ def collect_rows(sweep: Sweep) -> list[dict]:
         row["quality_flags"] = None
         sp = d / OUTPUT_DIR / SUMMARY_FILE
         if row["status"] == "finished":
-            s = _drag_entries(d / OUTPUT_DIR, json.loads(sp.read_text(encoding="utf-8")),
-                              p.case)
+            try:
+                s = json.loads(sp.read_text(encoding="utf-8"))
+                if not isinstance(s, dict):
+                    raise ValueError(f"a JSON {type(s).__name__}, not an object")
+            except (OSError, ValueError, RecursionError) as exc:
+                raise SweepError(f"{sp}: not a readable summary ({exc}); run the point "
+                                 f"again with --overwrite or remove its output/") from None
+            s = _drag_entries(d / OUTPUT_DIR, s, p.case)
             for k in TABLE_COLUMNS:
                 row[k] = s.get(k)
             row["phi_realised"] = s.get("phi")
