@@ -18,6 +18,10 @@ ratios new/old, and the one-core cost of 1e6 simulated time units of each.
 Usage::
 
     python scripts/bench_dense.py [--L 64 128 256] [--repeats 5] [--seconds 3]
+    python scripts/bench_dense.py --solvers [--L 64 128 256] [--steps 20]
+
+``--solvers``: ms per step and CG iterations of each viscous solver (Jacobi, FFT, AMG)
+at dt = 1, 4, 16 from one developed state: where each solver wins.
 
 Cost: about 2 min at the defaults (L = 256 dominates).  Prints a Markdown table and
 writes ``bench_dense.json``.
@@ -102,6 +106,39 @@ def bench(L, phi, t_dev, repeats, seconds):
     return out
 
 
+def solvers(L, phi, t_dev, steps, dts=(1.0, 4.0, 16.0), kinds=("jacobi", "fft", "amg")):
+    """ms per dense step and CG iterations of each viscous solver at fixed dt, from the
+    same developed state (rotational correction); after a ramp to dt and ``steps`` // 2
+    untimed steps (warm starts, AMG's first build)."""
+    case_new, dev = build(L, phi, "new")
+    s = Stepper(case_new, dev, 0.05)
+    while dev.t < t_dev:
+        s.run(steps=1)
+    state = {k: np.array(v, copy=True) for k, v in dev.state_dict().items()}
+    rows = []
+    for dt in dts:
+        for kind in kinds:
+            d = {"system": {"L": L, "phi": phi, "seed": 1}, "method": {"solver": kind}}
+            case = Case.from_dict(d)
+            pos, radius, _ = initial_state(case)
+            m = get_method("fpd")(case, pos, radius, interactions_for(case, radius))
+            m.load_state_dict({k: v.copy() for k, v in state.items()})
+            h = 1.0
+            while h < dt:
+                h = min(dt, 1.1 * h)
+                m.step(h)
+            for _ in range(steps // 2):
+                m.step(dt)
+            it, t0 = 0, time.perf_counter()
+            for _ in range(steps):
+                it += m.step(dt).solver_iters
+            ms = 1e3 * (time.perf_counter() - t0) / steps
+            rows.append({"L": L, "dt": dt, "solver": kind, "ms_per_step": round(ms, 2),
+                         "iters": round(it / steps, 1)})
+            print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--L", type=int, nargs="+", default=[64, 128, 256])
@@ -110,9 +147,23 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--json", default="bench_dense.json")
+    ap.add_argument("--solvers", action="store_true",
+                    help="instead: ms per step of each viscous solver at dt = 1, 4, 16")
+    ap.add_argument("--steps", type=int, default=20, help="timed steps (--solvers)")
     a = ap.parse_args(argv)
     set_threads(1)
     res = []
+    if a.solvers:
+        with single_threaded_blas():
+            for L in a.L:
+                res += solvers(L, a.phi, a.t_dev, a.steps)
+        print("| L | dt | solver | ms/step | CG its |\n|---|---|---|---|---|")
+        for r in res:
+            print(f"| {r['L']} | {r['dt']:g} | {r['solver']} | {r['ms_per_step']} | "
+                  f"{r['iters']} |")
+        with open(a.json, "w") as fh:
+            json.dump(res, fh, indent=1)
+        return
     with single_threaded_blas():
         for L in a.L:
             res.append(bench(L, a.phi, a.t_dev, a.repeats, a.seconds))
