@@ -1,6 +1,6 @@
 """Smooth particle profiles on the MAC grid: viscosity, force spreading, velocity average.
 
-Profile of particle i (SPEC section 3, Tanaka & Araki 2000)::
+Profile of particle i (docs/physics.md §3.1, Tanaka & Araki 2000)::
 
     phi_i(r) = 1/2 [ tanh((a_i - |r - R_i|) / xi) + 1 ]      (minimum-image distance)
 
