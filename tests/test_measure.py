@@ -175,7 +175,8 @@ def test_gp_is_the_delta_sum_per_bin_area_and_sample(tmp_path):
           np.array([-1.0, 4.0, 1.0, 2.0]))
     m.write(tmp_path / "means.nc", {"title": "t"})
     with xr.open_dataset(tmp_path / "means.nc") as ds:
-        G, Gc = (a.values for a in gp_maps(ds))
+        # the maps are stored (y_bin, x_bin); the sums by hand below are indexed [x, y]
+        G, Gc = (a.transpose("x_bin", "y_bin").values for a in gp_maps(ds))
     # by hand: bin k spans [-4 + 2k, -2 + 2k); n_s = 2 samples, b^2 = 4
     S = np.zeros((nb, nb))
     S[2, 2] += 1 / 2 + 3 / 2      # sample 1: (1, .5) and (1.5, 1) -> bin (2, 2)
