@@ -321,7 +321,10 @@ def test_collect_dataset_and_table(reference):
     md = (root / "sweep.md").read_text()
     assert md.count("| finished |") == 4 and "C_D/C_D^(1)" in md
     # short runs show their wall time, not "0"; status stays an integer flag
-    walls = [line.split("|")[-4].strip() for line in md.splitlines()[2:]]
+    # (the point table's rows: those that end with a status; a seed table may follow)
+    walls = [line.split("|")[-4].strip() for line in md.splitlines()
+             if line.rstrip().endswith("| finished |")]
+    assert len(walls) == 4
     assert all(w not in ("0", "–") and float(w) > 0 for w in walls), walls
     with xr.open_dataset(root / "sweep.nc") as ds:
         assert str(ds["status"].dtype) == "int8" and (ds["status"].values == 2).all()
