@@ -6,13 +6,7 @@ from fpd_fv.operators import (advection_faces_to_faces, dissipation_faces_to_cen
                               stress_div_faces_to_faces)
 from fpd_fv.poisson import Projector
 
-
-def random_fields(L, seed, contrast=50.0):
-    rng = np.random.default_rng(seed)
-    u, v = rng.standard_normal((2, L, L))
-    eta_c = 1.0 + (contrast - 1.0) * rng.random((L, L))
-    eta_n = 1.0 + (contrast - 1.0) * rng.random((L, L))
-    return u, v, eta_c, eta_n
+from _fields import random_fields
 
 
 def test_dissipation_is_the_energy_of_the_stress_operator():

@@ -5,13 +5,7 @@ import pytest
 from fpd_fv.operators import div_faces_to_center
 from fpd_fv.poisson import Projector
 
-
-def random_fields(L, seed, contrast=50.0):
-    rng = np.random.default_rng(seed)
-    u, v = rng.standard_normal((2, L, L))
-    eta_c = 1.0 + (contrast - 1.0) * rng.random((L, L))
-    eta_n = 1.0 + (contrast - 1.0) * rng.random((L, L))
-    return u, v, eta_c, eta_n
+from _fields import random_fields
 
 
 @pytest.mark.parametrize("L", [8, 33])

@@ -7,13 +7,7 @@ import pytest
 from fpd_fv.operators import stress_div_faces_to_faces
 from fpd_fv.viscous import ViscousOperator, ViscousSolver
 
-
-def random_fields(L, seed, contrast=50.0):
-    rng = np.random.default_rng(seed)
-    u, v = rng.standard_normal((2, L, L))
-    eta_c = 1.0 + (contrast - 1.0) * rng.random((L, L))
-    eta_n = 1.0 + (contrast - 1.0) * rng.random((L, L))
-    return u, v, eta_c, eta_n
+from _fields import random_fields
 
 
 @pytest.mark.parametrize("L", [6, 16])
