@@ -15,7 +15,7 @@ The schema (lattice units: spacing 1, time rho/eta_s)::
     [method]    name = "fpd"|"rd", scheme = "implicit"|"explicit",
                 solver = "auto"|"amg"|"jacobi"
     [system]    L, phi, probe, seed, a_A, a_B
-    [drive]     F
+    [drive]     F, mode = "force"|"velocity", V, transverse = "free"|"fixed"
     [fluid]     rho, eta_s, eta_p, xi
     [potential] epsilon, cutoff
     [run]       t_end, dt, dt_init, dt_max, cfl, max_disp, dt_growth, transient,
@@ -25,6 +25,9 @@ The schema (lattice units: spacing 1, time rho/eta_s)::
                                      drag table, fpd_fv.friction)
 
 Rules beyond a key's own range (each reported against the key named first):
+
+- ``[drive]``: mode "force" (default) takes F (default 0.5) and no V; mode "velocity"
+  takes V > 0 and no F (the force is measured); ``transverse`` only with "velocity";
 
 - ``[fluid] eta_p >= eta_s``;
 - ``[system] L > 2*(a_probe + 4*xi)``: the probe and its interface fit in the box;
@@ -104,11 +107,32 @@ class System:
     a_B: float
 
 
+#: how the probe is driven: a constant force, or a prescribed x velocity
+DRIVE_MODES = ("force", "velocity")
+#: the probe's y motion in velocity mode: free, or held at zero
+TRANSVERSE = ("free", "fixed")
+
+
 @dataclass(frozen=True)
 class Drive:
-    """F [force, rho*l^4/tau^2 per unit length]: constant force on the probe along +x."""
+    """How the probe is driven along +x.
+
+    mode "force" (the default): the constant force F [rho*l^4/tau^2 per unit length].
+    mode "velocity": the probe's x velocity is held at V [lattice units / tau] and the
+    force that takes is measured (F is then 0 in the resolved case: the force is an
+    output).  transverse: the probe's y motion in velocity mode, "free" (the default;
+    only x is constrained) or "fixed" (held at zero, a second constraint force).
+    """
 
     F: float
+    mode: str = "force"
+    V: float | None = None
+    transverse: str = "free"
+
+    @property
+    def velocity(self) -> bool:
+        """True for a prescribed probe velocity (mode "velocity")."""
+        return self.mode == "velocity"
 
 
 @dataclass(frozen=True)
@@ -268,6 +292,9 @@ _SECTIONS: dict[str, tuple[type, tuple[_Key, ...]]] = {
     )),
     "drive": (Drive, (
         _Key("F", "float", 0.5, lo=0.0),
+        _Key("mode", "choice", "force", choices=DRIVE_MODES),
+        _Key("V", "float", None, optional=True, **_POS),
+        _Key("transverse", "choice", "free", choices=TRANSVERSE),
     )),
     "fluid": (Fluid, (
         _Key("rho", "float", 1.0, **_BOUNDED),
@@ -640,6 +667,7 @@ def _build(d: Mapping[str, Any], case_dir: Path | None, source: str) -> Case:
                            for k in keys}
 
     sysv, fluid, run = values["system"], values["fluid"], values["run"]
+    _check_drive(chk, d.get("drive") or {}, values["drive"])
     if fluid["eta_p"] < fluid["eta_s"]:
         raise chk.fail(f"[fluid] eta_p = {_show(fluid['eta_p'])}: ",
                        f"must be >= eta_s (= {_num(fluid['eta_s'])})")
@@ -690,6 +718,34 @@ def _build(d: Mapping[str, Any], case_dir: Path | None, source: str) -> Case:
         **{s: cls(**values[s]) for s, (cls, _) in _SECTIONS.items()},
         case_dir=case_dir,
     )
+
+
+def _check_drive(chk: _Checker, raw: Mapping, drive: dict) -> None:
+    """The [drive] rules: mode "force" takes F and no V; mode "velocity" takes V and no
+    F (its force is measured; the resolved case holds F = 0, which is therefore
+    accepted back, so that ``Case.from_dict(case.to_dict())`` round-trips)."""
+    F_given = "F" in raw and drive["F"] != 0.0
+    if F_given and drive["V"] is not None:
+        raise chk.fail(f"[drive] F = {_show(raw['F'])}, V = {_show(raw['V'])}: ",
+                       'give one of them: F with mode = "force", or V with mode = '
+                       '"velocity" (the force is then measured)')
+    if drive["mode"] == "velocity":
+        if drive["V"] is None:
+            raise chk.fail('[drive] mode = "velocity": ',
+                           "needs V, the prescribed probe x velocity (a finite number > 0)")
+        if F_given:
+            raise chk.fail(f"[drive] F = {_show(raw['F'])}: ",
+                           'must not be given with mode = "velocity" (the force on the '
+                           "probe is measured; give V)")
+        drive["F"] = 0.0
+    else:
+        if drive["V"] is not None:
+            raise chk.fail(f"[drive] V = {_show(raw['V'])}: ",
+                           'needs mode = "velocity" (with mode = "force" the probe is '
+                           "driven by F)")
+        if drive["transverse"] != "free":
+            raise chk.fail(f"[drive] transverse = {_show(raw['transverse'])}: ",
+                           'needs mode = "velocity" (a force-driven probe moves freely)')
 
 
 # --------------------------------------------------------------------------- memory

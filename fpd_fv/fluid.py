@@ -165,13 +165,17 @@ class Fluid:
     def max_speed(self):
         return max(np.abs(self.u).max(), np.abs(self.v).max())
 
-    def step(self, dt, eta_c, eta_n, fx, fy, eta_p=None):
+    def step(self, dt, eta_c, eta_n, fx, fy, eta_p=None, constraint=None):
         """Advance (u, v, p) by dt under force density (fx, fy) and viscosity eta.
 
         After the call ``self.stress_div_x, self.stress_div_y`` hold the stress divergence
         that acted in
         the step (at v* for the implicit scheme, v^n for the explicit one) and
         ``self.grad_p_x, self.grad_p_y`` the gradient of p^{n+1}.
+
+        ``constraint``: a :class:`Constraint` whose averages of v^{n+1} are held at its
+        targets by implicit force densities (a prescribed probe velocity); their
+        amplitudes are left in ``constraint.amplitude``.
         """
         u, v, rho = self.u, self.v, self.rho
         if self.advect:
@@ -191,6 +195,7 @@ class Fluid:
                   self.grad_p_x, self.grad_p_y, rho,
                   c1, c2, self.explicit_prev_x, self.explicit_prev_y, c3, self.dprev, self.r)
         dt_eff = dt / a0  # the step "seen" by the implicit operator and the projection
+        ep = None
         if self.scheme == "implicit":
             ep = float(eta_p) if eta_p is not None else float(max(eta_c.max(), eta_n.max()))
             dvel = self.solver.solve(eta_c, eta_n, rho, dt_eff, ep, self.r)
@@ -205,7 +210,80 @@ class Fluid:
         if self.rotational and self.scheme == "implicit":
             # rotational pressure correction: p^{n+1} = p^n + phi - chi eta div v*
             self.p -= self.rotational * eta_c * self.proj.div
+        if constraint is not None:
+            self._constrain(constraint, dt_eff, eta_c, eta_n, ep)
         grad_center_to_faces(self.p, self.grad_p_x, self.grad_p_y)
         if self.scheme == "implicit":
             _store_increment(u, v, self.uold, self.vold, self.dprev)
             self.dt_prev = dt
+
+    def _constrain(self, c, dt_eff, eta_c, eta_n, eta_p):
+        """Add the constraint forces: amplitudes lam_j of the unit force densities g_j
+        such that ``c.measure(v^{n+1}) = c.target``.
+
+        The step is linear in a force density added to its right-hand side (not
+        extrapolated: the constraint force is a multiplier at t^{n+1}, like the
+        pressure), so v^{n+1} = v0 + sum_j lam_j P q_j with v0 the step without it,
+        q_j the viscous response to g_j and P the projection; the k x k system
+        ``W lam = target - measure(v0)``, W_ij = measure_i(P q_j), gives lam, and the
+        constraint holds to round-off whatever the solver tolerance.  The stress
+        divergence, the pressure and its rotational term are completed by the same
+        superposition.
+        """
+        rho, L = self.rho, self.L
+        n = L * L
+        k = len(c.forces)
+        b = np.asarray(c.measure(self.u, self.v), dtype=np.float64)
+        W = np.empty((k, k))
+        parts = []
+        for j, g in enumerate(c.forces):
+            if self.scheme == "implicit":
+                q = c.solvers[j].solve(eta_c, eta_n, rho, dt_eff, eta_p, g)
+                c.iters[j] = c.solvers[j].last_iters
+            else:
+                q = g * (dt_eff / rho)
+            qu = q[:n].reshape(L, L).copy()
+            qv = q[n:].reshape(L, L).copy()
+            sdx, sdy = np.empty((L, L)), np.empty((L, L))
+            if self.scheme == "implicit":
+                stress_div_faces_to_faces(qu, qv, eta_c, eta_n, sdx, sdy)
+            else:
+                sdx.fill(0.0)
+                sdy.fill(0.0)
+            phi = self.proj.project(qu, qv, dt_eff / rho)
+            div = self.proj.div.copy()
+            W[:, j] = c.measure(qu, qv)
+            parts.append((qu, qv, sdx, sdy, phi, div))
+        lam = np.linalg.solve(W, np.asarray(c.target, dtype=np.float64) - b)
+        for lj, (qu, qv, sdx, sdy, phi, div) in zip(lam, parts):
+            self.u += lj * qu
+            self.v += lj * qv
+            self.p += lj * phi
+            if self.scheme == "implicit":
+                self.stress_div_x += lj * sdx
+                self.stress_div_y += lj * sdy
+                if self.rotational:
+                    self.p -= (self.rotational * lj) * eta_c * div
+        c.amplitude[:] = lam
+
+
+class Constraint:
+    """Linear constraints on the new velocity, held by implicit force densities.
+
+    ``forces``: k flat face fields (2 L^2: x-faces then y-faces) g_j, the force
+    densities of unit amplitude (each summing to zero, so momentum is kept);
+    ``measure(u, v)``: the k constrained averages of a face field (linear);
+    ``target``: (k,) their required values; ``solvers``: k viscous solvers for the
+    responses to g_j (their own warm starts; the implicit scheme only).  After
+    :meth:`Fluid.step`, ``amplitude`` (k,) holds the force of each, ``iters`` the CG
+    iterations of each response.
+    """
+
+    def __init__(self, forces, measure, target, solvers=None):
+        self.forces = list(forces)
+        self.measure = measure
+        self.target = np.asarray(target, dtype=np.float64)
+        self.solvers = solvers
+        k = len(self.forces)
+        self.amplitude = np.zeros(k)
+        self.iters = [0] * k

@@ -340,7 +340,8 @@ class Runner:
         m, o, out, loop = self.m, self.case.output, self.out, self.loop
         if info is not None and (m.nstep % o.probe_every == 0 or m.t >= self.case.run.t_end):
             out.probe(info.t, info.dt, info.probe_x, info.probe_y, info.probe_vx,
-                      info.probe_vy, info.fluid_fx, info.fluid_fy, info.solid_fx, info.solid_fy)
+                      info.probe_vy, info.fluid_fx, info.fluid_fy, info.solid_fx, info.solid_fy,
+                      info.drive_fx, info.drive_fy)
         t = m.t
         if o.particles_every > 0 and _due(t, loop["next_particles"]):
             out.particles(t, m.pos, m.vel, self._trace())
@@ -398,7 +399,8 @@ class Runner:
             raise self._output_failure("open the output files", exc) from exc
         try:
             if start is None:
-                self.out.probe(0.0, 0.0, m.pos[0, 0], m.pos[0, 1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+                self.out.probe(0.0, 0.0, m.pos[0, 0], m.pos[0, 1], m.vel[0, 0], m.vel[0, 1],
+                               0.0, 0.0, 0.0, 0.0, m.F, 0.0)
                 self._records(None)
                 self.checkpoint()
             self.last_checkpoint = time.perf_counter()
@@ -464,7 +466,7 @@ class Runner:
                 if not _is_output_error(exc):
                     raise
                 raise self._output_failure("write output", exc) from exc
-            C_run = m.F_eff / info.probe_vx if info.probe_vx > 0 else float("nan")
+            C_run = _instant_drag(m, info)
             if m.nstep % r.log_every == 0:
                 log.info("step %d t=%.4f dt=%.4g Vx=%.6e C_D(inst)=%.5g solver=%s its=%d",
                          m.nstep, m.t, h, info.probe_vx, C_run, info.solver_kind,
@@ -509,36 +511,54 @@ class Runner:
         import xarray as xr
 
         case, m, r, loop = self.case, self.m, self.case.run, self.loop
-        keys = ("t", "dt", "x", "fluid_fx", "fluid_fy", "solid_fx", "solid_fy")
+        keys = ("t", "dt", "x", "fluid_fx", "fluid_fy", "solid_fx", "solid_fy", "drive_fx")
         with xr.open_dataset(self.outdir / "probe.nc") as ds:
             arr = {k: ds[k].values for k in keys if k in ds.variables}
         # one rule for C_D, its error, stuck and converged (analysis.drag), shared
         # with analyze, collect and fit
+        d = case.drive
+        ratio = m.Omega0p / m.Omega0
         drag, entries = probe_summary(arr, m.F_eff, case.a_probe, case.system.L,
-                                      transient=r.transient, stuck_travel=r.stuck_travel)
+                                      transient=r.transient, stuck_travel=r.stuck_travel,
+                                      V=d.V if d.velocity else None, ratio=ratio)
         ok = drag.C_D is not None
+        if d.velocity:  # F_eff / V with the force measured: F_mean / V
+            hydro = (drag.F_mean / d.V, drag.F_err / d.V)
+        else:
+            hydro = ((d.F / drag.V_mean, drag.C_D_err / ratio) if ok else (None, None))
         summary = {
             "method": case.method, "scheme": case.scheme, "version": __version__,
             "L": case.system.L, "phi": self.counts["phi"], "phi_requested": case.system.phi,
             "N": int(len(self.radius)), "N_A": self.counts["N_A"], "N_B": self.counts["N_B"],
-            "F": case.drive.F, "F_eff": m.F_eff, "a_probe": case.a_probe,
+            "drive_mode": d.mode, "F": d.F, "F_eff": m.F_eff, "a_probe": case.a_probe,
             "Omega_probe": m.Omega0, "Omega2_probe": m.Omega0p,
             "steps": m.nstep, "t_end": m.t, "dt_min": loop["dt_min"], "dt_max": loop["dt_max"],
             **entries,
-            "C_D_hydro": case.drive.F / drag.V_mean if ok else None,
-            "C_D_hydro_err": drag.C_D_err * m.Omega0 / m.Omega0p if ok else None,
+            "C_D_hydro": hydro[0], "C_D_hydro_err": hydro[1],
             "solver_steps": self.kinds, "wall_seconds": loop["wall"],
             "threads": threads_info()["threads"],
         }
+        if d.velocity:
+            summary.update(V=d.V, transverse=d.transverse)
         summary.update(m.summary_entries(drag.C_D, self.kinds))
         C1 = summary.get("C_D1")
         summary["C_D_ratio_err"] = drag.C_D_err / C1 if (ok and C1) else None
         summary["quality_flags"] = quality_flags(summary)
         for why in summary["quality_flags"].values():
             log.warning("quality: %s", why)
+        if d.velocity:
+            log.info("F_mean = %.6g +- %.2g at V = %g", drag.F_mean, drag.F_err, d.V)
         log.info("C_D = %s +- %s over t in [%.1f, %.1f], drift %.2e, wall %.1f s",
                  drag.C_D, drag.C_D_err, drag.t_start, drag.t_end, drag.drift, loop["wall"])
         return summary
+
+
+def _instant_drag(m, info):
+    """The instantaneous C_D of the log and progress line: F_eff / V_x, or with a
+    prescribed velocity (Omega'_0/Omega_0) F(t) / V."""
+    if getattr(m, "V", None) is not None:
+        return m.Omega0p / m.Omega0 * info.drive_fx / m.V
+    return m.F_eff / info.probe_vx if info.probe_vx > 0 else float("nan")
 
 
 #: relative rounding that still counts as "on time" for a record schedule: the exact

@@ -20,6 +20,14 @@ for any (adaptive) step sequence.
   does not exceed three standard errors (then C_D is None).
 * **Converged**: the probe travelled at least ``CONVERGED_TRAVEL`` = 2 box lengths
   over the window; a point that did not is flagged in every table.
+
+With a prescribed probe velocity V (``[drive] mode = "velocity"``) the roles swap: the
+drive force F(t) that holds V is the fluctuating quantity (probe.nc ``drive_fx``).
+Its time average F_mean over the same window, from the integral of F dt (each record
+weighs its step, so again exact for any step sequence), has its error from the same
+autocorrelation rule, and C_D = (Omega'_0/Omega_0) F_mean / V: the force mode's
+F_eff / Vbar with the effective force measured instead of the velocity
+(:func:`steady_force`).  Such a probe is never stuck.
 """
 from __future__ import annotations
 
@@ -30,7 +38,8 @@ import numpy as np
 
 from .stats import integrated_time, mser, uniform_velocity
 
-__all__ = ["DragResult", "steady_drag", "probe_forces", "probe_summary", "STUCK_TRAVEL",
+__all__ = ["DragResult", "ForceResult", "steady_drag", "steady_force", "probe_forces",
+           "probe_summary", "impulse", "STUCK_TRAVEL",
            "STUCK_SE", "CONVERGED_TRAVEL", "TRANSIENT", "FORCE_KEYS"]
 
 #: default of ``[run] stuck_travel``: stuck below this travel [a_p] over the window
@@ -139,6 +148,94 @@ def steady_drag(t, x, F_eff, a_probe=1.0, L=None, transient=TRANSIENT,
                       travel, converged, drift, h, stuck, rule, t_mser, bool(at_limit))
 
 
+@dataclass
+class ForceResult:
+    """Steady drive force of a run at prescribed velocity (see the module docstring).
+
+    F_mean, F_err: time-averaged drive force over [t_start, t_end] and its standard
+    error; dF: rms fluctuation of the force averaged over intervals of length ``h``;
+    tau_int, F_corr_time, n_independent, error_reliable as for :class:`DragResult`;
+    C_D = ratio F_mean / V and C_D_err; travel = V (t_end - t_start); drift: relative
+    change of the mean force between the halves of the window.
+    """
+
+    F_mean: float
+    F_err: float
+    dF: float
+    C_D: float
+    C_D_err: float
+    tau_int: float
+    F_corr_time: float
+    n_independent: float
+    error_reliable: bool
+    t_start: float
+    t_end: float
+    travel: float
+    converged: bool | None
+    drift: float
+    h: float
+    transient: str
+    mser_t_start: float
+    transient_at_limit: bool
+    #: a probe at prescribed velocity always moves
+    stuck: bool = False
+
+    @property
+    def V_mean(self) -> float:
+        """The probe's mean x velocity over the window (the prescribed V)."""
+        return self.travel / (self.t_end - self.t_start)
+
+
+def impulse(t, force):
+    """The running integral of a per-step force record: I(t_k) = sum_{j<=k} F_j
+    (t_j - t_{j-1}), the record's force acting over the step that ended at it."""
+    t = np.asarray(t, dtype=np.float64)
+    return np.cumsum(np.diff(t, prepend=t[0]) * np.asarray(force, dtype=np.float64))
+
+
+def steady_force(t, dt, force, x, V, ratio, L=None, transient=TRANSIENT) -> ForceResult:
+    """F_mean of the drive force over the steady window and C_D = ratio F_mean / V.
+
+    ``t`` (n,) record times, ``dt`` (n,) the step that ended at each record, ``force``
+    (n,) the drive force of that step, ``x`` (n,) the probe position (for the travel),
+    ``V`` the prescribed velocity, ``ratio`` = Omega'_0/Omega_0, ``L`` the box (for
+    ``converged``), ``transient`` a fraction in [0, 1) or "auto" (MSER-5).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    if len(t) < 3:
+        raise ValueError(f"{len(t)} probe records: too few for a drag")
+    imp = impulse(t, force)
+    _, Fall, _ = uniform_velocity(t, imp)
+    i_m, at_limit = mser(Fall, batch=5)
+    hall = (t[-1] - t[0]) / len(Fall)
+    t_mser = float(t[0] + i_m * hall)
+    if transient == "auto":
+        t0, rule = t_mser, "MSER-5"
+    else:
+        frac = float(transient)
+        if not 0.0 <= frac < 1.0:
+            raise ValueError(f"transient {transient!r}: a fraction in [0, 1) or 'auto'")
+        t0, rule = float(t[0] + frac * (t[-1] - t[0])), f"fraction {frac:g}"
+    t1 = float(t[-1])
+    _, Fw, h = uniform_velocity(t, imp, t0, t1)
+    T = t1 - t0
+    F = float((np.interp(t1, t, imp) - np.interp(t0, t, imp)) / T)
+    ac = integrated_time(Fw)
+    F_err = float(ac.se)
+    half = 0.5 * (t0 + t1)
+    ih = float(np.interp(half, t, imp))
+    f1 = (ih - np.interp(t0, t, imp)) / (half - t0)
+    f2 = (np.interp(t1, t, imp) - ih) / (t1 - half)
+    drift = float((f2 - f1) / F) if F != 0 else math.nan
+    travel = float(np.interp(t1, t, x) - np.interp(t0, t, x))
+    tau = float(ac.tau)
+    return ForceResult(F, F_err, float(np.sqrt(np.mean((Fw - F) ** 2))), ratio * F / V,
+                       ratio * F_err / V, tau, 0.5 * tau * h,
+                       T / (tau * h) if tau > 0 else math.nan, bool(ac.reliable), t0, t1,
+                       travel, None if L is None else bool(travel >= CONVERGED_TRAVEL * L),
+                       drift, h, rule, t_mser, bool(at_limit))
+
+
 #: probe_forces' keys: signed x means and magnitudes of the fluid, solid and total force
 FORCE_KEYS = tuple(f"{part}_force_{what}" for part in ("fluid", "solid", "total")
                    for what in ("x_mean", "abs_x_mean", "abs_mean"))
@@ -173,7 +270,7 @@ def probe_forces(t, dt, fluid_fx, fluid_fy, solid_fx, solid_fy, t_start, F_eff) 
 
 
 def probe_summary(probe, F_eff, a_probe, L, transient=TRANSIENT,
-                  stuck_travel=STUCK_TRAVEL) -> tuple[DragResult, dict]:
+                  stuck_travel=STUCK_TRAVEL, V=None, ratio=None):
     """The drag entries of a run, from its probe record: ``(DragResult, entries)``.
 
     ``probe`` maps "t", "x" and (when recorded) "dt", "fluid_fx", "fluid_fy",
@@ -182,7 +279,15 @@ def probe_summary(probe, F_eff, a_probe, L, transient=TRANSIENT,
     dV_over_V, V_corr_time, tau_int, n_independent, error_reliable, t_average_start,
     steady_drift, probe_travel (in L), converged, stuck, transient_rule, mser_t_start,
     transient_at_limit, and the :data:`FORCE_KEYS`.
+
+    With a prescribed velocity ``V`` (and ``ratio`` = Omega'_0/Omega_0) the record
+    must hold "dt" and "drive_fx"; returns ``(ForceResult, entries)`` with F_mean,
+    F_err, dF_over_F, F_corr_time in place of the velocity's statistics, V_mean = V,
+    dV_over_V None and stuck False; the force decomposition is then divided by the
+    measured effective force ratio F_mean.
     """
+    if V is not None:
+        return _velocity_summary(probe, a_probe, L, transient, V, ratio)
     d = steady_drag(probe["t"], probe["x"], F_eff, a_probe=a_probe, L=L,
                     transient=transient, stuck_travel=stuck_travel)
     moving = not d.stuck
@@ -199,4 +304,31 @@ def probe_summary(probe, F_eff, a_probe, L, transient=TRANSIENT,
     if all(k in probe for k in ("dt", "fluid_fx", "fluid_fy", "solid_fx", "solid_fy")):
         e.update(probe_forces(probe["t"], probe["dt"], probe["fluid_fx"], probe["fluid_fy"],
                               probe["solid_fx"], probe["solid_fy"], d.t_start, F_eff))
+    return d, e
+
+
+def _velocity_summary(probe, a_probe, L, transient, V, ratio):
+    if ratio is None:
+        raise ValueError("a prescribed velocity needs ratio = Omega'_0/Omega_0")
+    missing = [k for k in ("dt", "drive_fx") if k not in probe]
+    if missing:
+        raise ValueError(f"probe record without {', '.join(missing)}: not a "
+                         f"prescribed-velocity run of this version")
+    d = steady_force(probe["t"], probe["dt"], probe["drive_fx"], probe["x"], V, ratio,
+                     L=L, transient=transient)
+    e = {
+        "C_D": d.C_D, "C_D_err": d.C_D_err, "V_mean": d.travel / (d.t_end - d.t_start),
+        "V_err": 0.0, "dV_over_V": None, "F_mean": d.F_mean, "F_err": d.F_err,
+        "dF_over_F": d.dF / d.F_mean if d.F_mean else None,
+        "F_corr_time": d.F_corr_time, "V_corr_time": None, "tau_int": d.tau_int,
+        "n_independent": d.n_independent, "error_reliable": d.error_reliable,
+        "t_average_start": d.t_start, "steady_drift": d.drift,
+        "probe_travel": d.travel / L, "converged": d.converged, "stuck": False,
+        "transient_rule": d.transient, "mser_t_start": d.mser_t_start,
+        "transient_at_limit": d.transient_at_limit,
+    }
+    if all(k in probe for k in ("fluid_fx", "fluid_fy", "solid_fx", "solid_fy")):
+        e.update(probe_forces(probe["t"], probe["dt"], probe["fluid_fx"], probe["fluid_fy"],
+                              probe["solid_fx"], probe["solid_fy"], d.t_start,
+                              ratio * d.F_mean))
     return d, e

@@ -103,10 +103,11 @@ def make_figures(outdir, ds, run, res, chain=None) -> list[Path]:
         plt.close(fig)
         paths.append(p)
 
-    if "V_series" in ds:
+    series = "F_series" if "F_series" in ds else "V_series"
+    if series in ds:
         fig, ax = plt.subplots(layout="constrained", figsize=(7, 3.2))
         ax.plot(ds["t_series"] / res["tau_p"] if res.get("tau_p") else ds["t_series"],
-                ds["V_series"], lw=0.6)
+                ds[series], lw=0.6)
         if res.get("tau_p"):
             ax.axhline(1.0, color="k", lw=0.6, ls=":")
         if res.get("tau_p"):
@@ -115,12 +116,15 @@ def make_figures(outdir, ds, run, res, chain=None) -> list[Path]:
             ax.legend(loc="best", fontsize=8)
         if res.get("tau_p"):
             ax.set_xlabel(r"$t / \tau_p$,  $\tau_p = a_p / \bar V_p$")
-            ax.set_ylabel(r"$V_{px} / \bar V_p$")
+            ax.set_ylabel(r"$F / \bar F$  (velocity held)" if series == "F_series"
+                          else r"$V_{px} / \bar V_p$")
         else:  # a stuck probe: no V_p to scale by
             ax.set_xlabel(r"$t$  [$\tau = \rho l^2/\eta_s$]")
             ax.set_ylabel(r"$V_{px}$  [$l/\tau$]")
-        save(fig, "velocity.png")
-    dv = res.get("dV_over_V")
+        save(fig, "force.png" if series == "F_series" else "velocity.png")
+    dv = res.get("dV_over_V", res.get("dF_over_F"))
+    if dv is None:
+        dv = res.get("dF_over_F")
     if "psd" in ds and dv is not None and dv < STEADY_DV:
         skipped["spectrum.png"] = (f"steady probe: dV/V = {dv:.1e}, the spectrum would "
                                    "be round-off noise")
@@ -134,7 +138,8 @@ def make_figures(outdir, ds, run, res, chain=None) -> list[Path]:
         ax.xaxis.set_minor_formatter(NullFormatter())  # minor labels overlap
         ax.yaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(r"frequency $f\,\tau_p$")
-        ax.set_ylabel(r"PSD of $V_{px}/\bar V_p$  [$\tau_p$]")
+        ax.set_ylabel((r"PSD of $F/\bar F$" if series == "F_series" else
+                       r"PSD of $V_{px}/\bar V_p$") + r"  [$\tau_p$]")
         save(fig, "spectrum.png")
     if n_hosts < 1:
         for name in ("density.png", "G_p.png"):

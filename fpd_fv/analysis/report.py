@@ -28,7 +28,7 @@ import xarray as xr
 
 from .. import __version__
 from ..files import write_json_atomic
-from .drag import STUCK_TRAVEL, TRANSIENT, probe_summary
+from .drag import STUCK_TRAVEL, TRANSIENT, impulse, probe_summary
 from .io import open_run
 from .maps import (density_maps, displacement_correlation, dissipation_summary,
                    flow_maps, gp_maps)
@@ -73,10 +73,20 @@ def _analyze(run, lags, transient, figures):
     if transient is None:
         transient = float(rcase.get("transient", TRANSIENT))
     probe = {k: p[k].values for k in ("t", "x", "dt", "fluid_fx", "fluid_fy", "solid_fx",
-                                      "solid_fy") if k in p.variables}
+                                      "solid_fy", "drive_fx") if k in p.variables}
+    drive = run.case.get("drive") or {}
+    held = drive.get("mode") == "velocity"
+    ratio = None
+    if held:
+        s = run.summary
+        ratio = float(s.get("Omega2_probe", math.nan)) / float(s.get("Omega_probe", math.nan))
     drag, entries = probe_summary(probe, F_eff, ap, L, transient=transient,
-                                  stuck_travel=float(rcase.get("stuck_travel", STUCK_TRAVEL)))
+                                  stuck_travel=float(rcase.get("stuck_travel", STUCK_TRAVEL)),
+                                  V=float(drive["V"]) if held else None, ratio=ratio)
     V = drag.V_mean
+    if held:
+        # the series and spectrum below are those of the drive force, F(t)/F_mean
+        x = impulse(t, probe["drive_fx"])
     moving = not drag.stuck
     tau_p = ap / V if moving else None
     res = {
@@ -98,27 +108,34 @@ def _analyze(run, lags, transient, figures):
     # velocity series over the whole run and spectrum over the steady window
     tc, Vs, h = uniform_velocity(t, x, n=min(MAX_SERIES, 1 << max(1, math.ceil(
         math.log2(max(len(t) - 1, 2))))))
-    Vref = V if moving else 1.0
+    Vref = (drag.F_mean if held else V) if moving else 1.0
     coords["t_series"] = ("t_series", tc, {"long_name": "time", "units": "1",
                           "lattice_units": "tau",
                           "comment": "interval midpoints; " + LAT})
-    data["V_series"] = (("t_series",), Vs / Vref, {
-        "long_name": "V_px / V_mean" if moving else "V_px", "units": "1",
-        "comment": "probe x velocity averaged over equal intervals"
-                   + (", over its steady mean" if moving else ""),
-        **({} if moving else {"lattice_units": "l/tau"})})
+    if held:
+        data["F_series"] = (("t_series",), Vs / Vref, {
+            "long_name": "F / F_mean", "units": "1",
+            "comment": "drive force that holds the prescribed probe velocity, averaged "
+                       "over equal intervals, over its steady mean"})
+    else:
+        data["V_series"] = (("t_series",), Vs / Vref, {
+            "long_name": "V_px / V_mean" if moving else "V_px", "units": "1",
+            "comment": "probe x velocity averaged over equal intervals"
+                       + (", over its steady mean" if moving else ""),
+            **({} if moving else {"lattice_units": "l/tau"})})
     if moving:
         tw, Vw, hw = uniform_velocity(t, x, drag.t_start, t[-1])
-        f, S = power_spectrum(Vw / V, hw)
+        f, S = power_spectrum(Vw / Vref, hw)
         coords["frequency"] = ("frequency", f, {"long_name": "frequency", "units": "1",
                                                 "lattice_units": "1/tau",
                                                 "comment": "cycles per unit time, " + LAT})
         coords["frequency_tau_p"] = ("frequency", f * tau_p,
                                      {"long_name": "f tau_p", "units": "1",
                                       "comment": "frequency times tau_p = a_p/V_mean"})
+        what = "F/F_mean" if held else "V_px/V_mean"
         data["psd"] = (("frequency",), S / tau_p, {
-            "long_name": "PSD of V_px/V_mean", "units": "1",
-            "comment": "one-sided power spectral density of V_px/V_mean, in units of "
+            "long_name": f"PSD of {what}", "units": "1",
+            "comment": f"one-sided power spectral density of {what}, in units of "
                        "tau_p (integrates over f tau_p to the variance)"})
         k = int(np.argmax(S[1:]) + 1) if len(S) > 1 else 0
         res["spectrum_peak_f_tau_p"] = float(f[k] * tau_p)
@@ -163,9 +180,10 @@ def _analyze(run, lags, transient, figures):
             res["dissipation_total"] = tot
             res["dissipation_total_std"] = std
             res["viscous_dissipation_total"] = visc
-            if moving and math.isfinite(run.F):
+            F_drive = drag.F_mean if held else run.F
+            if moving and math.isfinite(F_drive) and F_drive > 0:
                 # steady power balance: the drag's work F V_p is dissipated viscously
-                res["dissipation_power_ratio"] = visc / (run.F * V)
+                res["dissipation_power_ratio"] = visc / (F_drive * V)
 
     # displacement correlations from the trajectories
     pt = run.particles

@@ -22,7 +22,9 @@ State every method keeps: ``t`` [tau], ``nstep``, ``pos`` (N, 2, unwrapped), ``v
 (N, 2), ``N``, ``L``, ``radius``, ``interactions``; the drive ``F``, the probe's shape
 factors ``Omega0`` = sum phi_0, ``Omega0p`` = sum phi_0^2 and the effective force
 ``F_eff = (Omega0p / Omega0) F`` (docs/physics.md §3.3; the force whose ratio to the probe
-velocity is C_D).
+velocity is C_D); ``V``, the prescribed probe x velocity with ``[drive] mode =
+"velocity"`` (None otherwise), where F = 0 and each step reports the force that held
+V as ``StepInfo.drive_fx`` (and ``drive_fy`` with ``transverse = "fixed"``).
 """
 from __future__ import annotations
 
@@ -40,7 +42,10 @@ class StepInfo:
     ``t`` [tau] the time at the end of the step, ``dt`` its length; ``probe_*`` the
     probe's unwrapped position and velocity; ``fluid_f*``, ``solid_f*`` the fluid and
     solid (pair) forces on it; ``solver_iters`` and ``solver_kind`` what the step's
-    solver did (counted per kind in summary.json ``solver_steps``).
+    solver did (counted per kind in summary.json ``solver_steps``); ``drive_fx``,
+    ``drive_fy`` the force the drive applied to the probe in the step: (F, 0) with
+    ``[drive] mode = "force"``, the force that held the prescribed velocity with
+    ``mode = "velocity"``.
     """
 
     t: float
@@ -55,6 +60,8 @@ class StepInfo:
     solid_fy: float
     solver_iters: int = 0
     solver_kind: str = ""
+    drive_fx: float = 0.0
+    drive_fy: float = 0.0
 
 
 class Method(ABC):

@@ -32,7 +32,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..fluid import PROJECTIONS, Fluid
+from ..fluid import PROJECTIONS, Constraint, Fluid
 from ..friction import DragTable
 from ..profile import Profiles, shape_factors
 from ..viscous import ViscousSolver
@@ -103,6 +103,49 @@ class FPD(Method):
         om, om2 = shape_factors(self.radius[0], self.xi)
         self.Omega0, self.Omega0p = om, om2
         self.F_eff = om2 / om * self.F
+        d = case.drive
+        self.V = d.V if d.velocity else None
+        self._constraint = None
+        if d.velocity:
+            k = 2 if d.transverse == "fixed" else 1
+            make = (lambda: ViscousSolver(L, kind=case.solver_kind, rtol=s.rtol,
+                                          maxiter=s.maxiter,
+                                          rebuild_eta_change=s.rebuild_eta_change,
+                                          rebuild_iter_factor=s.rebuild_iter_factor))
+            self._constraint = Constraint(
+                [np.zeros(2 * L * L) for _ in range(k)], self._probe_average,
+                [d.V, 0.0][:k], [make() for _ in range(k)])
+        self._drive = np.zeros(2)
+        #: the largest |V_probe - V| of the fluid's own profile average before it is set
+        #: to V (velocity mode; over the whole run, checkpointed)
+        self.constraint_residual = 0.0
+
+    def _probe_average(self, u, v):
+        """The probe's profile averages (V_x[, V_y]) of a face field (u, v), with the
+        profile of the current step."""
+        pr = self.prof
+        o0 = pr.origin[0]
+        out = [_patch_dot(pr.phix[0], o0, u) / pr.omx[0]]
+        if len(self._constraint.forces) == 2:
+            out.append(_patch_dot(pr.phiy[0], o0, v) / pr.omy[0])
+        return out
+
+    def _unit_forces(self):
+        """The constraint's unit force densities at the current profile: the probe's
+        x (and y) force of amplitude 1 spread on its profile, less its uniform
+        counter force, so that each sums to zero (momentum is kept)."""
+        L = self.L
+        n = L * L
+        one = np.zeros((self.N, 2))
+        for j, g in enumerate(self._constraint.forces):
+            one[:] = 0.0
+            one[0, j] = 1.0
+            gx = g[:n].reshape(L, L)
+            gy = g[n:].reshape(L, L)
+            gx.fill(0.0)
+            gy.fill(0.0)
+            self.prof.spread(one, gx, gy)
+            (gx if j == 0 else gy)[...] -= 1.0 / n
 
     def _wrapped(self):
         return np.mod(self.pos, self.L)
@@ -111,6 +154,11 @@ class FPD(Method):
         """The whole dynamical state (flat dict of arrays and scalars) for checkpoints."""
         d = {"t": self.t, "nstep": self.nstep, "pos": self.pos, "vel": self.vel}
         d.update(self.fluid.state_dict())
+        if self._constraint is not None:  # the responses' warm starts
+            for j, sv in enumerate(self._constraint.solvers):
+                d.update({f"csolver{j}.{k}": v for k, v in sv.state_dict().items()})
+            d["drive"] = self._drive
+            d["constraint_residual"] = self.constraint_residual
         return d
 
     def load_state_dict(self, d):
@@ -119,6 +167,13 @@ class FPD(Method):
         self.pos[...] = d["pos"]
         self.vel[...] = d["vel"]
         self.fluid.load_state_dict(d)
+        if self._constraint is not None:
+            for j, sv in enumerate(self._constraint.solvers):
+                pre = f"csolver{j}."
+                sv.load_state_dict({k[len(pre):]: v for k, v in d.items()
+                                    if k.startswith(pre)})
+            self._drive[:] = d["drive"]
+            self.constraint_residual = float(d["constraint_residual"])
         self.prof.update(self._wrapped())
 
     @property
@@ -151,6 +206,11 @@ class FPD(Method):
         solver = self.solver
         out = dict(amg_builds=solver.n_builds,
                    solver_mean_iters=solver.total_iters / max(solver.n_solves, 1))
+        if self._constraint is not None:
+            out["constraint_residual_max"] = self.constraint_residual
+            cs = self._constraint.solvers
+            out["constraint_mean_iters"] = (sum(sv.total_iters for sv in cs)
+                                            / max(sum(sv.n_solves for sv in cs), 1))
         logging.getLogger("fpd_fv").info(
             "viscous solves: %d (%s), AMG builds: %d, mean CG iterations %.2f",
             solver.n_solves, steps_by_kind, solver.n_builds, out["solver_mean_iters"])
@@ -179,8 +239,16 @@ class FPD(Method):
         self._fy.fill(0.0)
         prof.spread(self._ftot, self._fx, self._fy)
         self._fx -= self.F / (L * L)
-        # 2.-4. fluid step with eta at R^n
-        fl.step(dt, prof.eta_c, prof.eta_n, self._fx, self._fy, self.eta_p)
+        # 2.-4. fluid step with eta at R^n; a prescribed velocity adds the probe force
+        # that holds it, solved within the step (fpd_fv.fluid.Fluid._constrain)
+        c = self._constraint
+        if c is not None:
+            self._unit_forces()
+        fl.step(dt, prof.eta_c, prof.eta_n, self._fx, self._fy, self.eta_p, constraint=c)
+        if c is not None:
+            self._drive[:len(c.amplitude)] = c.amplitude
+        else:
+            self._drive[0] = self.F
         k0x, k0y, o0 = prof.phix[0], prof.phiy[0], prof.origin[0]
         fluid_x = _patch_dot(k0x, o0, fl.stress_div_x) - _patch_dot(k0x, o0, fl.grad_p_x)
         fluid_y = _patch_dot(k0y, o0, fl.stress_div_y) - _patch_dot(k0y, o0, fl.grad_p_y)
@@ -188,10 +256,17 @@ class FPD(Method):
         solid_y = prof.om2y[0] / prof.omy[0] * self._fpart[0, 1]
         # 5. particles move with the new velocity averaged over their profiles
         prof.average(fl.u, fl.v, self.vel)
+        if c is not None:  # held to round-off already: keep the deviation, then the
+            # prescribed values themselves
+            k = len(c.target)
+            dev = float(np.max(np.abs(self.vel[0, :k] - c.target)))
+            self.constraint_residual = max(self.constraint_residual, dev)
+            self.vel[0, :k] = c.target
         self.pos += dt * self.vel
         prof.update(self._wrapped())
         self.t += dt
         self.nstep += 1
         return StepInfo(self.t, dt, self.pos[0, 0], self.pos[0, 1], self.vel[0, 0],
                         self.vel[0, 1], fluid_x, fluid_y, solid_x, solid_y,
-                        fl.last_iters, fl.last_kind)
+                        fl.last_iters + (sum(c.iters) if c is not None else 0), fl.last_kind,
+                        float(self._drive[0]), float(self._drive[1]))

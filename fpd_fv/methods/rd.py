@@ -173,7 +173,17 @@ class RD(Method):
         self._acc_new = np.zeros_like(self.pos)
         self._coef_dt = None
         self._coef = None
+        d = case.drive
+        self.V = d.V if d.velocity else None
+        #: prescribed probe velocity components (x, or x and y), or None (force mode)
+        self._held = None
+        if d.velocity:
+            self._held = np.array([d.V, 0.0][:2 if d.transverse == "fixed" else 1])
+            self.vel[0, :len(self._held)] = self._held
+        self._drive = np.array([self.F, 0.0])
         self._forces(self._acc)
+        if self._held is not None:
+            self._hold_force()
 
     @classmethod
     def check_case(cls, case, table):
@@ -225,6 +235,15 @@ class RD(Method):
             self._coef_dt = dt
         return self._coef
 
+    def _hold_force(self):
+        """The drive force that holds the prescribed velocity: with dV/dt = 0 the
+        probe's equation gives (Omega'_0/Omega_0) F = zeta V - (Omega'/Omega) F^p
+        along each held component (pair forces at the current positions)."""
+        r0 = self._ratio[self._sp[0]]
+        z0 = self._zeta[self._sp[0]]
+        for k, Vk in enumerate(self._held):
+            self._drive[k] = (z0 * Vk - r0 * self._fpart[0, k]) * self.Omega0 / self.Omega0p
+
     def state_dict(self):
         """The dynamical state for checkpoints (forces are recomputed from positions)."""
         return {"t": self.t, "nstep": self.nstep, "pos": self.pos, "vel": self.vel}
@@ -235,6 +254,8 @@ class RD(Method):
         self.pos[...] = d["pos"]
         self.vel[...] = d["vel"]
         self._forces(self._acc)
+        if self._held is not None:
+            self._hold_force()
 
     def max_dt(self, cfl, max_disp):
         """Displacement bound max_disp / max|V_i| (``cfl`` has no meaning without a fluid)."""
@@ -243,9 +264,18 @@ class RD(Method):
 
     def step(self, dt):
         E, phi1, phi2, c0, c1 = self._coefficients(dt)
+        held = self._held
+        if held is not None:  # the probe's held components move at the prescribed V
+            k = len(held)
+            start = self.pos[0, :k].copy()
         _drift(self.pos, self.vel, self._acc, self._sp, phi1, phi2)
+        if held is not None:
+            self.pos[0, :k] = start + dt * held
         self._forces(self._acc_new)
         _kick(self.vel, self._acc, self._acc_new, self._sp, E, c0, c1)
+        if held is not None:
+            self.vel[0, :k] = held
+            self._hold_force()
         self._acc, self._acc_new = self._acc_new, self._acc
         self.t += dt
         self.nstep += 1
@@ -253,4 +283,5 @@ class RD(Method):
         r0 = self._ratio[self._sp[0]]
         return StepInfo(self.t, dt, self.pos[0, 0], self.pos[0, 1], self.vel[0, 0],
                         self.vel[0, 1], 0.0, 0.0, r0 * self._fpart[0, 0],
-                        r0 * self._fpart[0, 1], 0, "rd")
+                        r0 * self._fpart[0, 1], 0, "rd", float(self._drive[0]),
+                        float(self._drive[1]))

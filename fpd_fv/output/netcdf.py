@@ -213,6 +213,11 @@ class Records:
             if not k:
                 return
             for name in blocks[0]:
+                if name not in ds.variables:
+                    # a run resumed from a file of an earlier version, which did not
+                    # have this variable (probe.nc drive_fx, drive_fy: force mode,
+                    # where they only repeat F)
+                    continue
                 ds[name][n:n + k] = np.concatenate([np.asarray(b[name]) for b in blocks])
 
         self._transaction(append)

@@ -91,6 +91,11 @@ _PROBE_VARS = (
      "x component (docs/physics.md §3.4)"),
     ("solid_fy", "solid force y", "force", "solid (pair-potential) force on the probe, "
      "y component"),
+    ("drive_fx", "drive force x", "force", "force the drive applies to the probe, x "
+     "component: F with [drive] mode = force, the force that holds the prescribed "
+     "velocity with mode = velocity (docs/physics.md §3.5)"),
+    ("drive_fy", "drive force y", "force", "force the drive applies to the probe, y "
+     "component (non-zero only with mode = velocity, transverse = fixed)"),
 )
 
 
@@ -301,7 +306,8 @@ class RunOutput:
 
     # -- records
 
-    def probe(self, t, dt, x, y, vx, vy, fluid_fx, fluid_fy, solid_fx, solid_fy):
+    def probe(self, t, dt, x, y, vx, vy, fluid_fx, fluid_fy, solid_fx, solid_fy,
+              drive_fx=0.0, drive_fy=0.0):
         """One probe record (every step); buffered, written in chunks."""
         self._probe.check_time(float(t))
         b = self._buf
@@ -309,6 +315,7 @@ class RunOutput:
         b["vx"].append(vx); b["vy"].append(vy)
         b["fluid_fx"].append(fluid_fx); b["fluid_fy"].append(fluid_fy)
         b["solid_fx"].append(solid_fx); b["solid_fy"].append(solid_fy)
+        b["drive_fx"].append(drive_fx); b["drive_fy"].append(drive_fy)
         if len(b["t"]) >= self._probe_chunk:
             self._write_probe()  # into the pending block list (on disk at the next sync)
 

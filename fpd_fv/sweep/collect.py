@@ -46,6 +46,12 @@ TABLE_COLUMNS = {
                        "1"),
     "V_corr_time": ("integrated correlation time of the probe velocity", "1"),
     "V_mean": ("mean probe x velocity over the averaging window", "1"),
+    "F_mean": ("mean drive force on the probe over the averaging window (prescribed "
+               "velocity)", "1"),
+    "F_err": ("statistical error of F_mean (integrated autocorrelation time of the "
+              "drive force)", "1"),
+    "dF_over_F": ("drive-force fluctuation delta F / F_mean over the averaging window "
+                  "(prescribed velocity)", "1"),
     "V_err": ("statistical error of V_mean", "1"),
     "phi_realised": ("realised area fraction of the start", "1"),
     "N": ("number of particles", "1"),
@@ -85,17 +91,22 @@ def _drag_entries(outdir: Path, s: dict, case) -> dict:
     try:
         with xr.open_dataset(outdir / "probe.nc") as ds:
             probe = {k: ds[k].values for k in ("t", "x", "dt", "fluid_fx", "fluid_fy",
-                                               "solid_fx", "solid_fy") if k in ds.variables}
+                                               "solid_fx", "solid_fy", "drive_fx")
+                     if k in ds.variables}
+        dr = case.drive
         d, e = probe_summary(probe, float(s["F_eff"]), float(s["a_probe"]), int(s["L"]),
                              transient=case.run.transient,
-                             stuck_travel=case.run.stuck_travel)
+                             stuck_travel=case.run.stuck_travel,
+                             V=dr.V if dr.velocity else None,
+                             ratio=float(s["Omega2_probe"]) / float(s["Omega_probe"]))
     except (OSError, KeyError, ValueError):
         return s
     out = dict(s, **e)
     C1 = s.get("C_D1")
     ok = d.C_D is not None
     out["C_D_ratio"] = d.C_D / C1 if (ok and C1) else None
-    out["C_D_hydro"] = s["F"] / d.V_mean if ok and s.get("F") else None
+    if not case.drive.velocity:
+        out["C_D_hydro"] = s["F"] / d.V_mean if ok and s.get("F") else None
     return out
 
 
