@@ -380,7 +380,9 @@ def _write_nc(sweep, rows) -> Path:
         for k in dims:
             v = coords[k]
             text = any(isinstance(x, str) for x in v)
-            arr = np.array(v, dtype=object if text else None)
+            # a key that some points leave unset (None: V of force-mode points) is NaN
+            arr = (np.array(v, dtype=object) if text else
+                   np.array([np.nan if x is None else x for x in v], dtype=float))
             ds_coords[k] = ((k,), arr, {"long_name": f"case key {k}",
                                         **({} if text else {"units": "1"})})
     ds = xr.Dataset({k: xr.Variable(*v) for k, v in data.items()},
