@@ -33,6 +33,10 @@ shared machine are noisy), each a median over repeats with its spread [min, max]
    the current default against the previous one (standard correction, Jacobi-CG,
    dt_max = 1), side by side from the same developed state, and the one-core cost of
    1e6 simulated time units of each (scripts/bench_dense.py).
+7. The cost of a prescribed probe velocity ([drive] mode = "velocity"): a dense FPD
+   step (Phi = 0.65) at L = 64, 128, 256 (quick: 64, 128) with the probe's velocity
+   held (free y, and y fixed) against the force-driven step, interleaved from the same
+   developed state at dt = 16, and RD likewise at L = 256.
 
 Figures 1-4 run on one Numba thread (``--threads``), like the one-worker FFT unit and
 serial LAMMPS they are measured against.
@@ -40,7 +44,7 @@ serial LAMMPS they are measured against.
 Run (about 5 minutes with ``--quick``; the full run about 25 minutes, most of it
 figure 1's explicit run):
 
-    python scripts/bench.py [--quick] [--json bench.json] [--only 1,2,3,4,5,6]
+    python scripts/bench.py [--quick] [--json bench.json] [--only 1,2,3,4,5,6,7]
 
 Times through the run loop's own hooks (``Runner(timers=..., on_loop_start=...)``,
 :class:`fpd_fv.timing.Timers`); reuses scripts/bench_particles.py (the RD benchmark and
@@ -610,6 +614,50 @@ def fig6(Ls, repeats, seconds):
     return rows
 
 
+# -- figure 7 ----------------------------------------------------------------------
+def fig7(Ls, repeats, steps):
+    """Step cost with the probe velocity held (free and fixed y) over the force-driven
+    step, from one developed force-mode state, interleaved."""
+    from fpd_fv.config import Case
+    from fpd_fv.methods import get_method
+    from fpd_fv.simulation import initial_state, interactions_for
+
+    rows = []
+    for method, L in [("fpd", L) for L in Ls] + [("rd", max(Ls))]:
+        sys_ = {"L": L, "phi": 0.65, "seed": 1}
+        force = Case.from_dict({"method": method, "system": sys_})
+        pos, rad, _ = initial_state(force)
+        m = get_method(method)(force, pos, rad, interactions_for(force, rad))
+        dt = 16.0 if method == "fpd" else 1.0
+        for _ in range(40):
+            m.step(dt)
+        state = {k: np.array(v) for k, v in m.state_dict().items()}
+        V = max(float(m.vel[0, 0]), 1e-4)
+        runs = {"force": m}
+        for tr in ("free", "fixed"):
+            c = Case.from_dict({"method": method, "system": sys_,
+                                "drive": {"mode": "velocity", "V": V, "transverse": tr}})
+            runs[f"velocity-{tr}"] = get_method(method)(c, pos, rad,
+                                                        interactions_for(c, rad))
+        times = {k: [] for k in runs}
+        for _ in range(repeats):
+            for k, r in runs.items():
+                r.load_state_dict(dict(state))
+                t0 = time.perf_counter()
+                for _ in range(steps):
+                    r.step(dt)
+                times[k].append((time.perf_counter() - t0) / steps * 1e3)
+        row = {"method": method, "L": L, "N": len(rad), "dt": dt, "V": V,
+               "ms": {k: spread(v) for k, v in times.items()},
+               "ratio": {k: spread([a / b for a, b in zip(times[k], times["force"])])
+                         for k in runs if k != "force"}}
+        rows.append(row)
+        print(f"  fig 7 {method} L = {L}: force {row['ms']['force']['median']:.3g} ms, "
+              + ", ".join(f"{k} x{q['median']:.2f}" for k, q in row["ratio"].items()),
+              flush=True)
+    return rows
+
+
 # -- report ------------------------------------------------------------------------
 def print_report(R):
     if "fig1" in R:
@@ -679,6 +727,17 @@ def print_report(R):
             print(f"| {x['L']} | {x['N']} | {o['sim_per_wall']:.3g} | {n['sim_per_wall']:.3g} "
                   f"| {q['median']:.1f} [{q['min']:.1f}, {q['max']:.1f}] | "
                   f"{o['core_hours_1e6']:.2f} | {n['core_hours_1e6']:.2f} |")
+    if "fig7" in R:
+        print("\nFigure 7: prescribed probe velocity, step cost over the force-driven "
+              "step (Phi = 0.65, same developed state)")
+        print("| method | L | N | dt | force ms/step | velocity (free y) / force "
+              "| velocity (fixed y) / force |")
+        print("|---|---|---|---|---|---|---|")
+        for x in R["fig7"]:
+            q = x["ratio"]
+            print(f"| {x['method']} | {x['L']} | {x['N']} | {x['dt']:g} | "
+                  f"{fmt(x['ms']['force'])} | {fmt(q['velocity-free'])} | "
+                  f"{fmt(q['velocity-fixed'])} |")
     if "fig4" in R:
         print("\n4. Peak RSS of an FPD run (fresh process, Phi = 0.6)")
         for x in R["fig4"]:
@@ -690,7 +749,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="shorter runs, fewer repeats")
     ap.add_argument("--json", default="bench.json", help="results file (default bench.json)")
-    ap.add_argument("--only", default="1,2,3,4,5,6", help="figures to run, e.g. 1,3")
+    ap.add_argument("--only", default="1,2,3,4,5,6,7", help="figures to run, e.g. 1,3")
     ap.add_argument("--repeats", type=int, default=None, help="repeats per figure (3 / 5)")
     ap.add_argument("--t-answer", type=float, default=None,
                     help="simulated time of figure 1 (quick 20, full 600)")
@@ -745,6 +804,10 @@ def main(argv=None):
         with single_threaded_blas():
             R["fig6"] = fig6([64, 128] if a.quick else [64, 128, 256], reps,
                              1.0 if a.quick else 3.0)
+    if 7 in only:
+        with single_threaded_blas():
+            R["fig7"] = fig7([64, 128] if a.quick else [64, 128, 256], reps,
+                             10 if a.quick else 30)
     if 5 in only:
         R["fig5"] = fig5([64, 128, 256] + ([] if a.quick else [512]), 0.6,
                          5 if a.quick else 10, reps)

@@ -170,10 +170,12 @@ class FPD(Method):
         if self._constraint is not None:
             for j, sv in enumerate(self._constraint.solvers):
                 pre = f"csolver{j}."
-                sv.load_state_dict({k[len(pre):]: v for k, v in d.items()
-                                    if k.startswith(pre)})
-            self._drive[:] = d["drive"]
-            self.constraint_residual = float(d["constraint_residual"])
+                sub = {k[len(pre):]: v for k, v in d.items() if k.startswith(pre)}
+                if sub:
+                    sv.load_state_dict(sub)
+            # (a force-mode state, as benchmarks load, has neither)
+            self._drive[:] = d.get("drive", self._drive)
+            self.constraint_residual = float(d.get("constraint_residual", 0.0))
         self.prof.update(self._wrapped())
 
     @property
