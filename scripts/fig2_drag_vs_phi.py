@@ -32,7 +32,7 @@ import numpy as np
 
 from fpd_fv.files import write_json_atomic
 from fpd_fv.fit import divergence_law, fit_rows, format_fit
-from fpd_fv.sweep import (only_sizes, run_study_sweep, study_arguments, study_out,
+from fpd_fv.sweep import (merge_study_csv, study_rows, only_sizes, run_study_sweep, study_arguments, study_out,
                           travel_t_end, write_sweep)
 
 NAME = "fig2_drag_vs_phi"
@@ -82,6 +82,10 @@ def main(argv=None):
 
     # ------------------------------------------------------------ data and fit
     shutil.copyfile(out / "sweep" / "sweep.csv", out / f"{NAME}.csv")
+    if args.data is not None:  # the study's table: one row per run, merged
+        args.data.mkdir(parents=True, exist_ok=True)
+        n = merge_study_csv(args.data / "drag_vs_phi.csv", study_rows(out / "sweep"))
+        print(f"-> {args.data / 'drag_vs_phi.csv'} ({n} rows)")
     shutil.copyfile(out / "sweep" / "sweep.nc", out / f"{NAME}.nc")
     res = fit_rows(rows, by=("method",), phi_min={"rd": RD_PHI_MIN})
     res["by_L"] = fit_rows(rows, by=("method", "L"), phi_min={"rd": RD_PHI_MIN},

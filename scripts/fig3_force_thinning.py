@@ -29,7 +29,7 @@ import sys
 
 import numpy as np
 
-from fpd_fv.sweep import (only_sizes, run_study_sweep, study_arguments, study_out,
+from fpd_fv.sweep import (merge_study_csv, study_rows, only_sizes, run_study_sweep, study_arguments, study_out,
                           travel_t_end, write_sweep)
 
 NAME = "fig3_force_thinning"
@@ -68,6 +68,10 @@ def main(argv=None):
                 header=__doc__.split("\n\n")[0])
     rows = run_study_sweep(out / "sweep", args)
     shutil.copyfile(out / "sweep" / "sweep.csv", out / f"{NAME}.csv")
+    if args.data is not None:  # the study's table: one row per run, merged
+        args.data.mkdir(parents=True, exist_ok=True)
+        n = merge_study_csv(args.data / "drag_vs_F.csv", study_rows(out / "sweep"))
+        print(f"-> {args.data / 'drag_vs_F.csv'} ({n} rows)")
     shutil.copyfile(out / "sweep" / "sweep.nc", out / f"{NAME}.nc")
 
     # ------------------------------------------------------------ figure

@@ -32,7 +32,6 @@ import csv
 import json
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -106,8 +105,6 @@ def _b(v):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     study_arguments(ap, f"results/{NAME}", sizes=True)
-    ap.add_argument("--data", type=Path, default=None, metavar="DIR",
-                    help="also write the CSVs and the fit into DIR (docs/data)")
     args = ap.parse_args(argv)
     out = study_out(args, f"results/{NAME}")
     quick = args.quick

@@ -11,13 +11,14 @@ from .collect import collect, collect_rows
 from .execute import run_sweep
 from .spec import load_sweep
 
-__all__ = ["study_arguments", "only_sizes", "travel_t_end", "study_out", "run_study_sweep"]
+__all__ = ["study_arguments", "only_sizes", "travel_t_end", "study_out", "run_study_sweep",
+           "STUDY_COLUMNS", "study_rows", "read_study_csv", "merge_study_csv"]
 
 
 def study_arguments(parser: argparse.ArgumentParser, default_out: str,
                     sizes: bool = False) -> None:
     """The options every study script shares: --quick, --out, --workers,
-    --scheduler, --plot-only, --docs; and --L where the script has a list of box
+    --scheduler, --plot-only, --docs, --data, --reuse; and --L where the script has a list of box
     sizes (``sizes``; see :func:`only_sizes`)."""
     parser.add_argument("--quick", action="store_true",
                         help="the quick mode (minutes): fewer, shorter runs")
@@ -33,6 +34,10 @@ def study_arguments(parser: argparse.ArgumentParser, default_out: str,
     parser.add_argument("--docs", type=Path, default=None, metavar="DIR",
                         help="also write a small PNG of the figure into DIR "
                              "(docs/figures for docs/results.md)")
+    parser.add_argument("--data", type=Path, default=None, metavar="DIR",
+                        help="also merge the script's data tables into DIR (docs/data "
+                             "for docs/results.md: drag_vs_phi.csv, drag_vs_F.csv, "
+                             "flow_curve.csv)")
     parser.add_argument("--reuse", action="append", default=[], metavar="SWEEP_DIR",
                         help="copy finished points of the same case from another sweep "
                              "(e.g. results/fig2_drag_vs_phi/sweep) instead of running "
@@ -85,3 +90,100 @@ def run_study_sweep(sweep_dir, args) -> list[dict]:
     sweep = load_sweep(sweep_dir)
     collect(sweep)
     return collect_rows(sweep)
+
+
+#: the columns of the study's data tables (docs/data/drag_vs_phi.csv, drag_vs_F.csv):
+#: one row per run; phi is the realised area fraction, travel_L the probe travel over
+#: the averaging window in box lengths, dt_max the case's largest time step, booleans
+#: written true/false, a missing value (a stuck probe's C_D) empty
+STUDY_COLUMNS = ("method", "L", "phi", "seed", "N", "F", "C_D", "C_D_err", "C_D1",
+                 "C_D_ratio", "travel_L", "stuck", "converged", "dV_over_V", "t_end",
+                 "steps", "dt_max", "wall_s")
+#: the columns that name a run in a study table (a rerun replaces its row; the
+#: realised phi is a function of L and the requested phi)
+STUDY_KEY = ("method", "L", "phi", "seed", "F")
+
+
+def study_rows(sweep_dir) -> list[dict]:
+    """One :data:`STUDY_COLUMNS` row per finished force-driven point of the sweep in
+    ``sweep_dir``, from each point's summary.json and case.toml (points at prescribed
+    velocity belong to the flow curve, scripts/flow_curve.py)."""
+    import json
+
+    from ..config import load_case
+    from .points import OUTPUT_DIR, SUMMARY_FILE
+
+    sweep = load_sweep(sweep_dir)
+    rows = []
+    for p in sweep.points:
+        d = p.dir(sweep.dir)
+        f = d / OUTPUT_DIR / SUMMARY_FILE
+        if not f.is_file():
+            continue
+        s = json.loads(f.read_text(encoding="utf-8"))
+        if s.get("drive_mode", "force") != "force":
+            continue
+        case = load_case(d)
+        rows.append({
+            "method": s["method"], "L": int(s["L"]), "phi": float(s["phi"]),
+            "seed": int(case.system.seed), "N": int(s["N"]), "F": float(s["F"]),
+            "C_D": s.get("C_D"), "C_D_err": s.get("C_D_err"), "C_D1": s.get("C_D1"),
+            "C_D_ratio": s.get("C_D_ratio"), "travel_L": s.get("probe_travel"),
+            "stuck": bool(s.get("stuck")), "converged": bool(s.get("converged")),
+            "dV_over_V": s.get("dV_over_V"), "t_end": float(s["t_end"]),
+            "steps": int(s["steps"]), "dt_max": float(case.run.dt_max),
+            "wall_s": float(s["wall_seconds"])})
+    return rows
+
+
+def _cell(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return ""
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def _parse(col, text):
+    if text == "":
+        return None
+    if col in ("stuck", "converged"):
+        return text == "true"
+    if col == "method":
+        return text
+    if col in ("L", "seed", "N", "steps"):
+        return int(text)
+    return float(text)
+
+
+def read_study_csv(path) -> list[dict]:
+    """The rows of a study table (typed; missing values None)."""
+    import csv
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        r = csv.DictReader(fh)
+        return [{c: _parse(c, row.get(c, "")) for c in r.fieldnames} for row in r]
+
+
+def merge_study_csv(path, rows) -> int:
+    """Merge ``rows`` (:func:`study_rows`) into the study table at ``path``: a row of the
+    same run (:data:`STUDY_KEY`) is replaced, others are kept; sorted by method, L, F,
+    phi, seed; written atomically.  Returns the number of rows in the table."""
+    from ..files import write_text_atomic
+
+    path = Path(path)
+    old = read_study_csv(path) if path.is_file() else []
+
+    def key(r):
+        return (r["method"], r["L"], round(r["phi"], 6), r["seed"], round(r["F"], 9))
+
+    merged = {key(r): r for r in old}
+    merged.update({key(r): r for r in rows})
+    out = sorted(merged.values(), key=lambda r: (r["method"], r["L"], r["F"], r["phi"],
+                                                 r["seed"]))
+    lines = [",".join(STUDY_COLUMNS)]
+    lines += [",".join(_cell(r.get(c)) for c in STUDY_COLUMNS) for r in out]
+    write_text_atomic(path, "\n".join(lines) + "\n")
+    return len(out)
