@@ -3,8 +3,8 @@ of the divergence law C_D/C_D^(1) = [(Phi_J - Phi)/Phi_J]^(-alpha).
 
 What it shows: the drag rises steeply towards a jamming fraction Phi_J; with
 hydrodynamic interactions (FPD) far more steeply than without (RD), and for FPD the
-ratio does not depend on L (docs/physics.md §6.1).  F = 0.5, probe A; L = 64 and 128 (FPD
-also 256 in the full mode).  RD below Phi ~ 0.5 is unphysical (the probe cuts a
+ratio does not depend on L (docs/physics.md §6.1).  F = 0.5, probe A; L = 64 and 128 (full
+mode: FPD also 256, RD 256, 512 and 1024).  RD below Phi ~ 0.5 is unphysical (the probe cuts a
 tunnel) and is left out of its fit.  Each run lasts until the probe has travelled
 about N_TRAVEL box lengths at the drag the law predicts (estimated; capped).
 
@@ -41,7 +41,7 @@ NAME = "fig2_drag_vs_phi"
 F = 0.5
 PHI_FULL = [0.1, 0.2, 0.3, 0.4, 0.5, 0.55, 0.6, 0.625, 0.65, 0.675, 0.7]
 PHI_QUICK = [0.3, 0.5, 0.6, 0.65]
-SIZES_FULL = {"fpd": [64, 128, 256], "rd": [64, 128]}
+SIZES_FULL = {"fpd": [64, 128, 256], "rd": [64, 128, 256, 512, 1024]}
 SIZES_QUICK = {"fpd": [64, 128], "rd": [64, 128]}
 #: a rough guess of the law, only to size the runs (Phi_J, alpha per method)
 GUESS = {"fpd": (0.78, 2.0), "rd": (0.78, 0.6)}
