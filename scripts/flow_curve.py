@@ -9,7 +9,8 @@ force F_y, which must fall inside the force mode's stuck/moving bracket.  F_y an
 error come from a Herschel-Bulkley fit F = F_y + K V^n to the velocity-mode points
 (weighted by their errors, scaled by sqrt(chi^2/dof) where that exceeds 1).
 
-Runs: each velocity point lasts until the probe has travelled TRAVEL box lengths
+Seeds: FPD one start, RD eight (seed means with seed-to-seed errors in the fit and
+the comparison).  Runs: each velocity point lasts until the probe has travelled TRAVEL box lengths
 (capped at T_MAX); the force points run for T_FORCE whatever they do (a stuck probe
 is a result).  L = 64 (--L 128 adds the larger box where it is sized).
 
@@ -17,9 +18,9 @@ Units: lattice units (spacing 1, rho = eta_s = 1).
 
 Run:   python scripts/flow_curve.py --quick    (L = 64, 3 velocities and 2 forces per
                                                 method, short: not converged)
-       python scripts/flow_curve.py            (L = 64: 7 velocities, 7 forces per
-                                                method; about 1 core-hour, measured in
-                                                docs/results.md)
+       python scripts/flow_curve.py            (L = 64: 6-7 velocities, 7 forces per
+                                                method and seed; about 1 core-hour,
+                                                measured in docs/results.md)
 Writes RESULTS/flow_curve.{csv,png}, RESULTS/flow_curve_force.csv and
 RESULTS/flow_curve_fit.json; the sweep in RESULTS/sweep/ (RESULTS: --out, default
 results/flow_curve[-quick]).  --data DIR also writes the CSVs and the fit there
@@ -41,8 +42,11 @@ NAME = "flow_curve"
 
 # ---------------------------------------------------------------- parameters
 PHI = 0.65
-SEED = 1
-V_FULL = {"fpd": [3e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2],
+#: random starts per method: RD is cheap, and at L = 64 its run-to-run scatter (about
+#: 5 % at F = 1) is several times a single run's error, so it needs an ensemble
+SEEDS = {"fpd": 1, "rd": 8}
+SEEDS_QUICK = {"fpd": 1, "rd": 2}
+V_FULL = {"fpd": [1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2],
           "rd": [1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1]}
 V_QUICK = {"fpd": [1e-3, 1e-2, 3e-2], "rd": [1e-3, 1e-2, 1e-1]}
 F_FULL = [0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0]
@@ -90,12 +94,52 @@ def herschel_bulkley(V, F, err):
 
 
 def bracket(force_rows):
-    """(largest stuck F, smallest moving F) of the force-mode runs (None where none)."""
-    stuck = [r["F"] for r in force_rows if r["stuck"]]
-    moving = [r["F"] for r in force_rows if not r["stuck"]]
-    below = max(stuck) if stuck else None
-    above = min(moving) if moving else None
-    return below, above
+    """(largest F at which every seed is stuck, smallest F at which every seed moves)
+    of the force-mode runs (None where there is none)."""
+    by_F = {}
+    for r in force_rows:
+        by_F.setdefault(r["F"], []).append(bool(r["stuck"]))
+    stuck = [F for F, st in by_F.items() if all(st)]
+    moving = [F for F, st in by_F.items() if not any(st)]
+    return (max(stuck) if stuck else None), (min(moving) if moving else None)
+
+
+def seed_means(rows, x, y, err):
+    """[{x, y, err, n}] per value of ``x``: the seed mean of ``y`` and its error (the
+    seed-to-seed standard error with several seeds, the run's own error with one)."""
+    by = {}
+    for r in rows:
+        by.setdefault(r[x], []).append(r)
+    out = []
+    for xv in sorted(by):
+        rs = by[xv]
+        ys = np.array([r[y] for r in rs], dtype=float)
+        e = (float(ys.std(ddof=1) / math.sqrt(len(ys))) if len(ys) > 1
+             else float(rs[0][err] or 0.0))
+        out.append({"x": float(xv), "y": float(ys.mean()), "err": e, "n": len(ys)})
+    return out
+
+
+def compare(force_means, curve):
+    """Each moving force-mode point (V_mean, F) against the velocity-mode curve at its
+    V_mean (log-log interpolation of the seed means): F_curve/F - 1 and its error."""
+    if len(curve) < 2:
+        return []
+    lx = np.log([c["x"] for c in curve])
+    ly = np.log([c["y"] for c in curve])
+    le = np.array([c["err"] / c["y"] for c in curve])
+    out = []
+    for p in force_means:  # x = F, y = V_mean
+        V, F = p["y"], p["x"]
+        if not (lx[0] <= math.log(V) <= lx[-1]):
+            out.append({"F": F, "V_mean": V, "F_curve": None})
+            continue
+        Fc = float(np.exp(np.interp(math.log(V), lx, ly)))
+        k = int(np.clip(np.searchsorted(lx, math.log(V)), 1, len(lx) - 1))
+        rel = float(np.hypot(max(le[k - 1], le[k]), p["err"] / V))
+        out.append({"F": F, "V_mean": V, "V_err": p["err"], "F_curve": Fc,
+                    "rel_diff": Fc / F - 1.0, "rel_err": rel})
+    return out
 
 
 def _b(v):
@@ -116,19 +160,24 @@ def main(argv=None):
     t_force = 3000.0 if quick else T_FORCE
 
     # ------------------------------------------------------------ the sweep
-    base = {"system": {"phi": PHI, "probe": "A", "seed": SEED},
+    seeds = SEEDS_QUICK if quick else SEEDS
+    base = {"system": {"phi": PHI, "probe": "A"},
             "run": {"transient": TRANSIENT},
             "output": {"particles_every": 0.0, "fields_every": 0.0}}
     points = []
     for m in ("fpd", "rd"):
         for L in Ls:
-            for V in Vs[m]:
-                points.append({"method": m, "L": L, "drive.mode": "velocity", "V": V,
-                               "run.t_end": velocity_t_end(V, L, t_max=t_max)})
-            for F in Fs:
-                points.append({"method": m, "L": L, "F": F, "run.t_end": t_force})
+            for seed in range(1, seeds[m] + 1):
+                for V in Vs[m]:
+                    points.append({"method": m, "L": L, "drive.mode": "velocity", "V": V,
+                                   "seed": seed,
+                                   "run.t_end": velocity_t_end(V, L, t_max=t_max)})
+                for F in Fs:
+                    points.append({"method": m, "L": L, "F": F, "seed": seed,
+                                   "run.t_end": t_force})
     write_sweep(out / "sweep", base, points=points,
-                dims=["method", "L", "mode", "V", "F"], header=__doc__.split("\n\n")[0])
+                dims=["method", "L", "mode", "V", "F", "seed"],
+                header=__doc__.split("\n\n")[0])
     rows = [r for r in run_study_sweep(out / "sweep", args) if r["status"] == "finished"]
 
     # ------------------------------------------------------------ tables
@@ -139,7 +188,8 @@ def main(argv=None):
     vel, frc = [], []
     for r in rows:
         s = summaries[r["name"]]
-        common = {"method": s["method"], "L": s["L"], "phi": s["phi"], "seed": SEED,
+        seed = int(r["seed"])
+        common = {"method": s["method"], "L": s["L"], "phi": s["phi"], "seed": seed,
                   "travel_L": s["probe_travel"], "wall_s": s["wall_seconds"]}
         if s.get("drive_mode") == "velocity":
             vel.append({**common, "V": s["V"], "F_mean": s["F_mean"], "F_err": s["F_err"],
@@ -151,16 +201,20 @@ def main(argv=None):
     vel.sort(key=lambda r: (r["method"], r["L"], r["V"]))
     frc.sort(key=lambda r: (r["method"], r["L"], r["F"]))
     fits = {}
+    curves = {}
     for m in ("fpd", "rd"):
         for L in Ls:
-            v = [r for r in vel if r["method"] == m and r["L"] == L]
+            v = seed_means([r for r in vel if r["method"] == m and r["L"] == L], "V",
+                           "F_mean", "F_err")
             f = [r for r in frc if r["method"] == m and r["L"] == L]
             key = f"{m}_L{L}"
+            curves[key] = v
             fits[key] = {"herschel_bulkley": herschel_bulkley(
-                [r["V"] for r in v], [r["F_mean"] for r in v], [r["F_err"] for r in v]),
+                [r["x"] for r in v], [r["y"] for r in v], [r["err"] for r in v]),
                 "force_bracket": bracket(f),
-                "lowest_V": v[0]["V"] if v else None,
-                "F_at_lowest_V": [v[0]["F_mean"], v[0]["F_err"]] if v else None}
+                "velocity_curve": v,
+                "force_points": compare(seed_means([r for r in f if not r["stuck"]], "F",
+                                                   "V_mean", "V_err"), v)}
     dests = [out] + ([args.data] if args.data else [])
     for d in dests:
         d.mkdir(parents=True, exist_ok=True)
@@ -188,21 +242,22 @@ def main(argv=None):
             v = [r for r in vel if r["method"] == m and r["L"] == L]
             f = [r for r in frc if r["method"] == m and r["L"] == L]
             lab = f"{m.upper()} L = {L}"
-            if v:
-                ax.errorbar([r["V"] for r in v], [r["F_mean"] for r in v],
-                            [r["F_err"] for r in v], fmt="o-", color=color[m], ms=4,
+            c = curves[f"{m}_L{L}"]
+            if c:
+                ax.errorbar([r["x"] for r in c], [r["y"] for r in c],
+                            [r["err"] for r in c], fmt="o-", color=color[m], ms=4,
                             capsize=2, label=f"{lab}: velocity held")
-            mv = [r for r in f if not r["stuck"]]
+            mv = seed_means([r for r in f if not r["stuck"]], "F", "V_mean", "V_err")
             if mv:
-                ax.errorbar([r["V_mean"] for r in mv], [r["F"] for r in mv],
-                            xerr=[r["V_err"] for r in mv], fmt="s", mfc="none",
+                ax.errorbar([r["y"] for r in mv], [r["x"] for r in mv],
+                            xerr=[r["err"] for r in mv], fmt="s", mfc="none",
                             color=color[m], ms=6, label=f"{lab}: force held")
-            for r in f:
-                if r["stuck"]:
-                    ax.axhline(r["F"], color=color[m], lw=0.6, ls=":")
+            below, _ = fits[f"{m}_L{L}"]["force_bracket"]
+            if below is not None:
+                ax.axhline(below, color=color[m], lw=0.6, ls=":")
             hb = fits[f"{m}_L{L}"]["herschel_bulkley"]
-            if hb is not None and v:
-                vv = np.geomspace(v[0]["V"] / 3, v[-1]["V"], 100)
+            if hb is not None and c:
+                vv = np.geomspace(c[0]["x"] / 3, c[-1]["x"], 100)
                 ax.plot(vv, hb["F_y"] + hb["K"] * vv ** hb["n"], "--", color=color[m],
                         lw=0.8)
     ax.set_xscale("log")
@@ -210,8 +265,9 @@ def main(argv=None):
     ax.set_xlabel(r"probe velocity $V$")
     ax.set_ylabel(r"force on the probe $F$")
     ax.legend(fontsize=7)
-    ax.set_title(rf"$\Phi$ = {PHI}; dotted: F of stuck force-mode runs; dashed: "
-                 "Herschel-Bulkley fit" + (" (quick mode)" if quick else ""), fontsize=8)
+    ax.set_title(rf"$\Phi$ = {PHI}" + (" (quick mode)" if quick else "") + "; dotted: "
+                 "largest F where the force-driven probe is stuck;\ndashed: "
+                 "Herschel-Bulkley fit F = F_y + K V^n", fontsize=8)
     fig.tight_layout()
     fig.savefig(out / f"{NAME}.png", dpi=150)
     if args.docs:
