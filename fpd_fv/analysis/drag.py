@@ -93,6 +93,58 @@ class DragResult:
         return asdict(self)
 
 
+@dataclass
+class _Window:
+    """The steady-window mean of a rate whose running integral ``y`` is recorded
+    (probe velocity from positions, drive force from its impulse)."""
+
+    t0: float
+    t1: float
+    rule: str
+    t_mser: float
+    at_limit: bool
+    mean: float
+    err: float
+    rms: float
+    tau: float
+    reliable: bool
+    h: float
+    drift: float
+
+    @property
+    def n_independent(self) -> float:
+        return (self.t1 - self.t0) / (self.tau * self.h) if self.tau > 0 else math.nan
+
+
+def _window(t, y, transient) -> _Window:
+    """Cut the transient (a fraction in [0, 1), or "auto": MSER-5), then the mean rate
+    dy/dt over the window, its autocorrelation-time error, its rms fluctuation over
+    equal intervals and its relative change between the window's halves."""
+    _, rall, hall = uniform_velocity(t, y)
+    i_m, at_limit = mser(rall, batch=5)
+    t_mser = float(t[0] + i_m * hall)
+    if transient == "auto":
+        t0, rule = t_mser, "MSER-5"
+    else:
+        frac = float(transient)
+        if not 0.0 <= frac < 1.0:
+            raise ValueError(f"transient {transient!r}: a fraction in [0, 1) or 'auto'")
+        t0, rule = float(t[0] + frac * (t[-1] - t[0])), f"fraction {frac:g}"
+    t1 = float(t[-1])
+    _, rw, h = uniform_velocity(t, y, t0, t1)
+    y0, y1 = float(np.interp(t0, t, y)), float(np.interp(t1, t, y))
+    mean = (y1 - y0) / (t1 - t0)
+    ac = integrated_time(rw)
+    half = 0.5 * (t0 + t1)
+    yh = float(np.interp(half, t, y))
+    r1 = (yh - y0) / (half - t0)
+    r2 = (y1 - yh) / (t1 - half)
+    drift = float((r2 - r1) / mean) if mean != 0 else math.nan
+    return _Window(t0, t1, rule, t_mser, bool(at_limit), mean, float(ac.se),
+                   float(np.sqrt(np.mean((rw - mean) ** 2))), float(ac.tau),
+                   bool(ac.reliable), h, drift)
+
+
 def steady_drag(t, x, F_eff, a_probe=1.0, L=None, transient=TRANSIENT,
                 stuck_travel=STUCK_TRAVEL) -> DragResult:
     """C_D = F_eff / V_mean over the steady window, with its error (physics.md 5.1).
@@ -112,29 +164,9 @@ def steady_drag(t, x, F_eff, a_probe=1.0, L=None, transient=TRANSIENT,
     x = np.asarray(x, dtype=np.float64)
     if len(t) < 3:
         raise ValueError(f"{len(t)} probe records: too few for a drag")
-    _, Vall, hall = uniform_velocity(t, x)
-    i_m, at_limit = mser(Vall, batch=5)
-    t_mser = float(t[0] + i_m * hall)
-    if transient == "auto":
-        t0, rule = t_mser, "MSER-5"
-    else:
-        frac = float(transient)
-        if not 0.0 <= frac < 1.0:
-            raise ValueError(f"transient {transient!r}: a fraction in [0, 1) or 'auto'")
-        t0, rule = float(t[0] + frac * (t[-1] - t[0])), f"fraction {frac:g}"
-    t1 = float(t[-1])
-    _, Vw, h = uniform_velocity(t, x, t0, t1)
-    T = t1 - t0
-    travel = float(np.interp(t1, t, x) - np.interp(t0, t, x))
-    V = travel / T
-    ac = integrated_time(Vw)
-    V_err = float(ac.se)
-    dV = float(np.sqrt(np.mean((Vw - V) ** 2)))
-    half = 0.5 * (t0 + t1)
-    xh = float(np.interp(half, t, x))
-    v1 = (xh - np.interp(t0, t, x)) / (half - t0)
-    v2 = (np.interp(t1, t, x) - xh) / (t1 - half)
-    drift = float((v2 - v1) / V) if V != 0 else math.nan
+    w = _window(t, x, transient)
+    V, V_err = w.mean, w.err
+    travel = V * (w.t1 - w.t0)
     stuck = bool(abs(travel) < stuck_travel * a_probe or not V > STUCK_SE * V_err)
     if stuck:
         C = C_err = None
@@ -142,10 +174,9 @@ def steady_drag(t, x, F_eff, a_probe=1.0, L=None, transient=TRANSIENT,
         C = F_eff / V
         C_err = C * V_err / V
     converged = None if L is None else bool(travel >= CONVERGED_TRAVEL * L)
-    tau = float(ac.tau)
-    return DragResult(C, C_err, float(V), V_err, dV, tau, 0.5 * tau * h,
-                      T / (tau * h) if tau > 0 else math.nan, bool(ac.reliable), t0, t1,
-                      travel, converged, drift, h, stuck, rule, t_mser, bool(at_limit))
+    return DragResult(C, C_err, float(V), V_err, w.rms, w.tau, 0.5 * w.tau * w.h,
+                      w.n_independent, w.reliable, w.t0, w.t1, travel, converged,
+                      w.drift, w.h, stuck, w.rule, w.t_mser, w.at_limit)
 
 
 @dataclass
@@ -193,47 +224,23 @@ def impulse(t, force):
     return np.cumsum(np.diff(t, prepend=t[0]) * np.asarray(force, dtype=np.float64))
 
 
-def steady_force(t, dt, force, x, V, ratio, L=None, transient=TRANSIENT) -> ForceResult:
+def steady_force(t, force, x, V, ratio, L=None, transient=TRANSIENT) -> ForceResult:
     """F_mean of the drive force over the steady window and C_D = ratio F_mean / V.
 
-    ``t`` (n,) record times, ``dt`` (n,) the step that ended at each record, ``force``
-    (n,) the drive force of that step, ``x`` (n,) the probe position (for the travel),
+    ``t`` (n,) record times, ``force`` (n,) the drive force of the step that ended at
+    each record, ``x`` (n,) the probe position (for the travel),
     ``V`` the prescribed velocity, ``ratio`` = Omega'_0/Omega_0, ``L`` the box (for
     ``converged``), ``transient`` a fraction in [0, 1) or "auto" (MSER-5).
     """
     t = np.asarray(t, dtype=np.float64)
     if len(t) < 3:
         raise ValueError(f"{len(t)} probe records: too few for a drag")
-    imp = impulse(t, force)
-    _, Fall, _ = uniform_velocity(t, imp)
-    i_m, at_limit = mser(Fall, batch=5)
-    hall = (t[-1] - t[0]) / len(Fall)
-    t_mser = float(t[0] + i_m * hall)
-    if transient == "auto":
-        t0, rule = t_mser, "MSER-5"
-    else:
-        frac = float(transient)
-        if not 0.0 <= frac < 1.0:
-            raise ValueError(f"transient {transient!r}: a fraction in [0, 1) or 'auto'")
-        t0, rule = float(t[0] + frac * (t[-1] - t[0])), f"fraction {frac:g}"
-    t1 = float(t[-1])
-    _, Fw, h = uniform_velocity(t, imp, t0, t1)
-    T = t1 - t0
-    F = float((np.interp(t1, t, imp) - np.interp(t0, t, imp)) / T)
-    ac = integrated_time(Fw)
-    F_err = float(ac.se)
-    half = 0.5 * (t0 + t1)
-    ih = float(np.interp(half, t, imp))
-    f1 = (ih - np.interp(t0, t, imp)) / (half - t0)
-    f2 = (np.interp(t1, t, imp) - ih) / (t1 - half)
-    drift = float((f2 - f1) / F) if F != 0 else math.nan
-    travel = float(np.interp(t1, t, x) - np.interp(t0, t, x))
-    tau = float(ac.tau)
-    return ForceResult(F, F_err, float(np.sqrt(np.mean((Fw - F) ** 2))), ratio * F / V,
-                       ratio * F_err / V, tau, 0.5 * tau * h,
-                       T / (tau * h) if tau > 0 else math.nan, bool(ac.reliable), t0, t1,
-                       travel, None if L is None else bool(travel >= CONVERGED_TRAVEL * L),
-                       drift, h, rule, t_mser, bool(at_limit))
+    w = _window(t, impulse(t, force), transient)
+    travel = float(np.interp(w.t1, t, x) - np.interp(w.t0, t, x))
+    return ForceResult(w.mean, w.err, w.rms, ratio * w.mean / V, ratio * w.err / V, w.tau,
+                       0.5 * w.tau * w.h, w.n_independent, w.reliable, w.t0, w.t1, travel,
+                       None if L is None else bool(travel >= CONVERGED_TRAVEL * L),
+                       w.drift, w.h, w.rule, w.t_mser, w.at_limit)
 
 
 #: probe_forces' keys: signed x means and magnitudes of the fluid, solid and total force
@@ -314,7 +321,7 @@ def _velocity_summary(probe, a_probe, L, transient, V, ratio):
     if missing:
         raise ValueError(f"probe record without {', '.join(missing)}: not a "
                          f"prescribed-velocity run of this version")
-    d = steady_force(probe["t"], probe["dt"], probe["drive_fx"], probe["x"], V, ratio,
+    d = steady_force(probe["t"], probe["drive_fx"], probe["x"], V, ratio,
                      L=L, transient=transient)
     e = {
         "C_D": d.C_D, "C_D_err": d.C_D_err, "V_mean": d.travel / (d.t_end - d.t_start),
