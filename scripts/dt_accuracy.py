@@ -15,9 +15,20 @@ dt = 1 at the window start, cfl 0.5, max_disp 0.1, capped at dt_max):
 - ``rot-<dt>``: rotational correction, automatic solver, dt_max = dt;
 - ``std-<dt>``: standard correction, automatic solver, dt_max = dt.
 
+Chained windows (``--chain K``): one window compares two trajectories that, in a
+chaotic suspension, separate exponentially once they differ at all, so over a long
+window the difference is the scheme's local error *amplified by the chaos*, and it
+says little about a bias of the mean velocity.  With ``--chain K`` the reference runs
+K consecutive windows of length T, and every setting restarts from the reference
+state at the start of each window; the bias is the summed displacement difference
+over the summed reference displacement, its error from the window-to-window scatter
+(columns ``chain``, ``chain_err``).  Amplification then acts over T only, and a
+systematic error adds up over the K windows while the chaotic part averages out.
+
 Usage::
 
     python scripts/dt_accuracy.py --L 64 --phi 0.5 0.65 0.7 --T 4000 [--out FILE.csv]
+    python scripts/dt_accuracy.py --L 64 --phi 0.65 --T 4000 --chain 10 --out FILE.csv
 
 Cost: the reference dominates (4 steps per unit time); L = 64: ~1 min per phi at
 T = 4000, L = 128: ~3 min at T = 3000, L = 256: ~6 min at T = 2000 (one core).
@@ -112,6 +123,48 @@ def window(L, phi, T, t_dev, dts, seed=1, only=None):
     return rows
 
 
+def chained(L, phi, T, K, t_dev, dts, seed=1, only=None):
+    """K windows of length T along the reference trajectory; every setting restarts
+    from the reference state at each window's start.  One row per setting."""
+    dev = model(L, phi, "rotational", "auto", seed)
+    advance(dev, t_dev, 16.0)
+    sets = {k: v for k, v in settings(dts).items()
+            if k != "ref" and (only is None or k in only)}
+    ref_proj, ref_solver, ref_dt = SETTINGS["ref"]
+    ref = model(L, phi, ref_proj, ref_solver, seed)
+    ref.load_state_dict({k: np.array(v, copy=True) for k, v in dev.state_dict().items()})
+    dref, diffs = [], {k: [] for k in sets}
+    walls = {k: 0.0 for k in sets}
+    steps = {k: 0 for k in sets}
+    for w in range(K):
+        start = {k: np.array(v, copy=True) for k, v in ref.state_dict().items()}
+        for name, (proj, solver, dt_max) in sets.items():
+            m = model(L, phi, proj, solver, seed)
+            m.load_state_dict({k: v.copy() for k, v in start.items()})
+            t0 = time.perf_counter()
+            dx, n, _ = advance(m, T, dt_max, dt=min(1.0, dt_max))
+            walls[name] += time.perf_counter() - t0
+            steps[name] += n
+            diffs[name].append(dx)
+        dx_ref, _, _ = advance(ref, T, ref_dt, dt=min(1.0, ref_dt))
+        dref.append(dx_ref)
+        for name in sets:
+            diffs[name][-1] -= dx_ref
+        print(f"  window {w + 1}/{K}: ref dx={dx_ref:.5f} "
+              + " ".join(f"{k} {diffs[k][-1]:+.2e}" for k in sets), file=sys.stderr, flush=True)
+    total = float(np.sum(dref))
+    rows = []
+    for name, (proj, solver, dt_max) in sets.items():
+        d = np.array(diffs[name])
+        rows.append(dict(L=L, phi=phi, N=ref.N, seed=seed, t_dev=t_dev, T=T, K=K,
+                         setting=name, projection=proj, solver=solver, dt_max=dt_max,
+                         ref_dx_total=total, chain=float(d.sum() / total),
+                         chain_err=float(d.std(ddof=1) * np.sqrt(K) / abs(total)),
+                         windows_positive=int(np.sum(d > 0)), steps=steps[name],
+                         wall_s=round(walls[name], 2)))
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--L", type=int, nargs="+", default=[64])
@@ -124,9 +177,33 @@ def main(argv=None):
     ap.add_argument("--settings", nargs="+", default=None,
                     help="run only these settings (the reference always), e.g. old rot-16")
     ap.add_argument("--out", type=Path, default=None, help="CSV file (appended to)")
+    ap.add_argument("--chain", type=int, default=None, metavar="K",
+                    help="K chained windows along the reference (see the docstring)")
     a = ap.parse_args(argv)
     set_threads(1)
     rows = []
+    if a.chain:
+        with single_threaded_blas():
+            for L in a.L:
+                T = a.T or {64: 4000.0, 128: 3000.0}.get(L, 2000.0)
+                for phi in a.phi:
+                    new = chained(L, phi, T, a.chain, a.t_dev, a.dts, a.seed, a.settings)
+                    rows += new
+                    if a.out is not None:
+                        exists = a.out.exists()
+                        with open(a.out, "a", newline="") as fh:
+                            w = csv.DictWriter(fh, fieldnames=list(new[0]))
+                            if not exists:
+                                w.writeheader()
+                            w.writerows(new)
+        print("| L | Φ | setting | dt_max | windows K x T | bias of the probe displacement "
+              "| windows with dx > ref |")
+        print("|---|---|---|---|---|---|---|")
+        for r in rows:
+            print(f"| {r['L']} | {r['phi']} | {r['setting']} | {r['dt_max']:g} | "
+                  f"{r['K']} x {r['T']:g} | {100 * r['chain']:+.3f} ± "
+                  f"{100 * r['chain_err']:.3f} % | {r['windows_positive']}/{r['K']} |")
+        return
     with single_threaded_blas():
         for L in a.L:
             T = a.T or {64: 4000.0, 128: 3000.0}.get(L, 2000.0)
