@@ -391,7 +391,10 @@ class Runner:
 
         try:
             self.out = RunOutput(self.outdir, case, case.method, case.system.L, self.radius,
-                                 self.species, m.F_eff, extra_attrs={"fpd_fv_version": __version__},
+                                 self.species, m.F_eff,
+                                 extra_attrs={"fpd_fv_version": __version__,
+                                              "drive_mode": case.drive.mode,
+                                              "V_prescribed": case.drive.V},
                                  start=start, fields=m.has_fields)
         except Exception as exc:  # noqa: BLE001
             if not _is_output_error(exc):
