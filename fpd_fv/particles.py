@@ -25,9 +25,9 @@ A_RADIUS = 8.96
 """Radius of species A [lattice units]."""
 B_RADIUS = 6.4
 """Radius of species B [lattice units]."""
-SPECIES_A = 0
-SPECIES_B = 1
-SPECIES_NAMES = ("A", "B")
+KIND_A = 0
+KIND_B = 1
+KIND_NAMES = ("A", "B")
 
 
 def minimum_image(d, L):
@@ -50,9 +50,9 @@ def soft36(r2, sigma, epsilon=1.0):
 def _species_index(probe) -> int:
     if isinstance(probe, str):
         key = probe.strip().upper()
-        if key in SPECIES_NAMES:
-            return SPECIES_NAMES.index(key)
-    elif probe in (SPECIES_A, SPECIES_B):
+        if key in KIND_NAMES:
+            return KIND_NAMES.index(key)
+    elif probe in (KIND_A, KIND_B):
         return int(probe)
     raise ValueError(f"probe species must be 'A' or 'B' (or 0/1), got {probe!r}")
 
@@ -124,11 +124,11 @@ def make_radii(N_A: int, N_B: int, probe="A", a_A: float = A_RADIUS,
     p = _species_index(probe)
     counts = (N_A, N_B)
     if counts[p] < 1:
-        raise ValueError(f"the probe is a {SPECIES_NAMES[p]} particle but N_{SPECIES_NAMES[p]} = 0")
+        raise ValueError(f"the probe is a {KIND_NAMES[p]} particle but N_{KIND_NAMES[p]} = 0")
     radii = (float(a_A), float(a_B))
     other = 1 - p
     species = np.empty(N_A + N_B, dtype=np.int8)
     species[:counts[p]] = p
     species[counts[p]:] = other
-    radius = np.where(species == SPECIES_A, radii[0], radii[1]).astype(np.float64)
+    radius = np.where(species == KIND_A, radii[0], radii[1]).astype(np.float64)
     return radius, species

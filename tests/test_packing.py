@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fpd_fv.packing import random_packing
-from fpd_fv.particles import (A_RADIUS, B_RADIUS, SPECIES_A, SPECIES_B, area_fraction,
+from fpd_fv.particles import (A_RADIUS, B_RADIUS, KIND_A, KIND_B, area_fraction,
                               choose_counts, make_radii)
 
 
@@ -47,11 +47,11 @@ def test_choose_counts_probe_only_and_errors():
 def test_make_radii():
     radius, species = make_radii(5, 4, "A", A_RADIUS, B_RADIUS)
     assert radius.dtype == np.float64 and species.dtype == np.int8
-    assert radius[0] == A_RADIUS and species[0] == SPECIES_A
-    assert (species == SPECIES_A).sum() == 5 and (species == SPECIES_B).sum() == 4
-    np.testing.assert_array_equal(radius, np.where(species == SPECIES_A, A_RADIUS, B_RADIUS))
+    assert radius[0] == A_RADIUS and species[0] == KIND_A
+    assert (species == KIND_A).sum() == 5 and (species == KIND_B).sum() == 4
+    np.testing.assert_array_equal(radius, np.where(species == KIND_A, A_RADIUS, B_RADIUS))
     radius, species = make_radii(3, 4, "B")
-    assert species[0] == SPECIES_B and radius[0] == B_RADIUS
+    assert species[0] == KIND_B and radius[0] == B_RADIUS
     with pytest.raises(ValueError):
         make_radii(0, 3, "A")
 
