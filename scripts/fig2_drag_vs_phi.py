@@ -32,7 +32,8 @@ import numpy as np
 
 from fpd_fv.files import write_json_atomic
 from fpd_fv.fit import divergence_law, fit_rows, format_fit
-from fpd_fv.sweep import (merge_study_csv, study_rows, only_sizes, run_study_sweep, study_arguments, study_out,
+from fpd_fv.sweep import (guessed_ratio, merge_study_csv, only_phis, only_sizes,
+                          run_study_sweep, study_arguments, study_out, study_rows,
                           travel_t_end, write_sweep)
 
 NAME = "fig2_drag_vs_phi"
@@ -43,27 +44,30 @@ PHI_FULL = [0.1, 0.2, 0.3, 0.4, 0.5, 0.55, 0.6, 0.625, 0.65, 0.675, 0.7]
 PHI_QUICK = [0.3, 0.5, 0.6, 0.65]
 SIZES_FULL = {"fpd": [64, 128, 256], "rd": [64, 128, 256, 512, 1024]}
 SIZES_QUICK = {"fpd": [64, 128], "rd": [64, 128]}
-#: a rough guess of the law, only to size the runs (Phi_J, alpha per method)
-GUESS = {"fpd": (0.78, 2.0), "rd": (0.78, 0.6)}
 RD_PHI_MIN = 0.5
+#: box lengths of travel a run is sized for at the guessed drag: 3.5 L, of which the 30 %
+#: transient leaves 2.45 L, so that a drag up to 20 % above the guess still averages
+#: over the 2 L that count as converged (docs/physics.md §5.10)
+N_TRAVEL = 3.5
 
 
 def run_length(method, L, phi, travel, t_min, t_max):
-    """t_end for a probe travel of ``travel`` box lengths at the guessed drag."""
-    return travel_t_end(travel, L, F, divergence_law(phi, *GUESS[method]), t_min, t_max)
+    """t_end for a probe travel of ``travel`` box lengths at the guessed drag
+    (fpd_fv.sweep.DRAG_GUESS, the L = 64 fit)."""
+    return travel_t_end(travel, L, F, guessed_ratio(method, phi), t_min, t_max)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    study_arguments(ap, f"results/{NAME}", sizes=True)
+    study_arguments(ap, f"results/{NAME}", sizes=True, phis=True)
     ap.add_argument("--seeds", type=int, default=1, help="random starts per point")
     args = ap.parse_args(argv)
     out = study_out(args, f"results/{NAME}")
     quick = args.quick
-    phis = PHI_QUICK if quick else PHI_FULL
+    phis = only_phis(PHI_QUICK if quick else PHI_FULL, args)
     sizes = {m: only_sizes(Ls, args) for m, Ls in (SIZES_QUICK if quick else SIZES_FULL).items()}
     sizes = {m: Ls for m, Ls in sizes.items() if Ls}
-    travel, t_min, t_max = (0.5, 1500.0, 3000.0) if quick else (3.0, 3000.0, 1.5e6)
+    travel, t_min, t_max = (0.5, 1500.0, 3000.0) if quick else (N_TRAVEL, 3000.0, 1.5e6)
 
     # ------------------------------------------------------------ the sweep
     base = {"system": {"probe": "A"}, "drive": {"F": F},

@@ -28,7 +28,8 @@ import sys
 import numpy as np
 
 from fpd_fv.fit import divergence_law
-from fpd_fv.sweep import load_sweep, run_study_sweep, study_arguments, study_out, write_sweep, travel_t_end
+from fpd_fv.sweep import (guessed_ratio, load_sweep, run_study_sweep, study_arguments,
+                          study_out, travel_t_end, write_sweep)
 
 NAME = "fig5_velocity_forces"
 
@@ -37,11 +38,11 @@ L, F = 64, 0.5
 PHI_TRACE = [0.65, 0.7]
 PHI_FORCES_FULL = [0.1, 0.2, 0.3, 0.4, 0.5, 0.55, 0.6, 0.65, 0.7]
 PHI_FORCES_QUICK = [0.2, 0.4, 0.5, 0.6, 0.65, 0.7]
-GUESS = {"fpd": (0.78, 2.0), "rd": (0.78, 0.6)}  # only to size the runs
+N_TRAVEL = 3.5  # box lengths at the guessed drag (as script 2, whose points it reuses)
 
 
 def run_length(method, phi, travel, t_min, t_max):
-    return travel_t_end(travel, L, F, divergence_law(phi, *GUESS[method]), t_min, t_max)
+    return travel_t_end(travel, L, F, guessed_ratio(method, phi), t_min, t_max)
 
 
 def main(argv=None):
@@ -51,7 +52,7 @@ def main(argv=None):
     out = study_out(args, f"results/{NAME}")
     quick = args.quick
     phis = PHI_FORCES_QUICK if quick else PHI_FORCES_FULL
-    travel, t_min, t_max = (0.5, 3000.0, 3000.0) if quick else (3.0, 3000.0, 1.5e6)
+    travel, t_min, t_max = (0.5, 3000.0, 3000.0) if quick else (N_TRAVEL, 3000.0, 1.5e6)
 
     # ------------------------------------------------------------ the sweep
     base = {"system": {"L": L, "probe": "A"}, "drive": {"F": F},

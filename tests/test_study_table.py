@@ -44,3 +44,30 @@ def test_a_rerun_replaces_its_row_and_others_are_kept(tmp_path):
     assert [(r["method"], r["L"], r["seed"]) for r in rows] == [
         ("fpd", 64, 1), ("fpd", 64, 2), ("fpd", 128, 1), ("rd", 64, 1)]
     assert rows[1]["C_D"] == 1000.0
+
+
+def test_phi_selection_runs_a_sweep_in_parts():
+    import argparse
+
+    import pytest
+
+    from fpd_fv.sweep import only_phis, study_arguments
+
+    ap = argparse.ArgumentParser()
+    study_arguments(ap, "results/x", sizes=True, phis=True)
+    phis = [0.1, 0.5, 0.65, 0.7]
+    assert only_phis(phis, ap.parse_args([])) == phis
+    assert only_phis(phis, ap.parse_args(["--phi", "0.7", "0.1"])) == [0.1, 0.7]
+    with pytest.raises(SystemExit) as exc:
+        only_phis(phis, ap.parse_args(["--phi", "0.66"]))
+    assert exc.value.code == 2
+
+
+def test_guessed_drag_grows_with_phi_and_stays_finite_beyond_the_guessed_jamming():
+    from fpd_fv.sweep import DRAG_GUESS, guessed_ratio
+
+    for method, (phi_J, alpha) in DRAG_GUESS.items():
+        r = [guessed_ratio(method, p) for p in (0.0, 0.3, 0.6, 0.7, phi_J, 0.9)]
+        assert r[0] == 1.0 and all(a < b for a, b in zip(r[:4], r[1:4]))
+        assert r[4] == r[5] == (1 - 0.98) ** (-alpha)
+        assert abs(guessed_ratio(method, 0.5) - (1 - 0.5 / phi_J) ** (-alpha)) < 1e-12

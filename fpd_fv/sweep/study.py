@@ -11,15 +11,30 @@ from .collect import collect, collect_rows
 from .execute import run_sweep
 from .spec import load_sweep
 
-__all__ = ["study_arguments", "only_sizes", "travel_t_end", "study_out", "run_study_sweep",
+__all__ = ["study_arguments", "only_sizes", "only_phis", "DRAG_GUESS", "guessed_ratio",
+           "travel_t_end", "study_out", "run_study_sweep",
            "STUDY_COLUMNS", "study_rows", "read_study_csv", "merge_study_csv"]
 
 
+#: the divergence law (Phi_J, alpha) per method used only to size study runs: the seed-mean
+#: fit of the L = 64 sweep with three seeds (docs/data/fit_phi_L64_3seeds.json, FPD
+#: 0.772 / 2.11, RD 0.726 / 0.64 for Phi >= 0.5).  A better guess only changes run lengths.
+DRAG_GUESS = {"fpd": (0.772, 2.11), "rd": (0.726, 0.64)}
+
+
+def guessed_ratio(method: str, phi: float) -> float:
+    """C_D / C_D^(1) that :data:`DRAG_GUESS` predicts at area fraction ``phi`` (>= 1);
+    at or beyond the guessed Phi_J, the value at 0.98 Phi_J (the run is capped anyway)."""
+    phi_J, alpha = DRAG_GUESS[method]
+    return max(1.0, (1.0 - min(float(phi), 0.98 * phi_J) / phi_J) ** (-alpha))
+
+
 def study_arguments(parser: argparse.ArgumentParser, default_out: str,
-                    sizes: bool = False) -> None:
+                    sizes: bool = False, phis: bool = False) -> None:
     """The options every study script shares: --quick, --out, --workers,
-    --scheduler, --plot-only, --docs, --data, --reuse; and --L where the script has a list of box
-    sizes (``sizes``; see :func:`only_sizes`)."""
+    --scheduler, --plot-only, --docs, --data, --reuse; --L where the script has a list of box
+    sizes (``sizes``; see :func:`only_sizes`) and --phi where it has a list of area
+    fractions (``phis``; see :func:`only_phis`)."""
     parser.add_argument("--quick", action="store_true",
                         help="the quick mode (minutes): fewer, shorter runs")
     parser.add_argument("--out", type=Path, default=None,
@@ -47,6 +62,24 @@ def study_arguments(parser: argparse.ArgumentParser, default_out: str,
                             help="run only these box sizes of the mode's list (the "
                                  "others are left as they are; rerun without --L to add "
                                  "them)")
+    if phis:
+        parser.add_argument("--phi", type=float, nargs="+", default=None, metavar="PHI",
+                            help="run only these area fractions of the mode's list (the "
+                                 "others are left as they are: a sweep in parts)")
+
+
+def only_phis(phis: list[float], args) -> list[float]:
+    """The mode's area fractions ``phis`` restricted to ``args.phi`` (all when it is
+    None); a value that is not in the mode's list is an error (exit status 2)."""
+    want = getattr(args, "phi", None)
+    if not want:
+        return list(phis)
+    bad = [x for x in want if not any(math.isclose(x, p, abs_tol=1e-9) for p in phis)]
+    if bad:
+        print(f"error: --phi {' '.join(f'{x:g}' for x in bad)}: not in this mode's area "
+              f"fractions {[float(p) for p in phis]}", file=sys.stderr)
+        raise SystemExit(2)
+    return [p for p in phis if any(math.isclose(x, p, abs_tol=1e-9) for x in want)]
 
 
 def only_sizes(sizes: list[int], args) -> list[int]:
