@@ -233,13 +233,17 @@ def points_from_rows(rows: Iterable[Mapping], by: Sequence[str] = ("method",),
 def combine_seeds(rows: Sequence[Mapping], seed_key: str = "seed") -> list[dict]:
     """The rows with every group of points that differ only in ``seed_key`` replaced
     by its seed mean (:func:`fpd_fv.sweep.collect.seed_means`; the error is the
-    seed-to-seed standard error).  Rows without that key pass unchanged."""
+    seed-to-seed standard error).  A group is named by the rows' parameters: every key
+    but the measured ones (the sweep table's columns, ``quality_flags``, a study table's
+    per-run columns), so two seeds of one point combine whatever their runs measured.
+    Rows without ``seed_key`` pass unchanged."""
     rows = [dict(r) for r in rows]
     if not any(seed_key in r for r in rows):
         return rows
     from .sweep.collect import SEED_COLUMNS, TABLE_COLUMNS, seed_means
 
-    skip = {"name", "status", "error", seed_key, *TABLE_COLUMNS, *SEED_COLUMNS}
+    skip = {"name", "status", "error", "quality_flags", seed_key, *TABLE_COLUMNS,
+            *SEED_COLUMNS, *STUDY_MEASURED}
     keys = sorted({k for r in rows for k in r if k not in skip}) + [seed_key]
     fin = [r for r in rows if str(r.get("status", "finished")) == "finished"]
     combined = seed_means(fin, keys, seed_key)
@@ -252,6 +256,29 @@ def combine_seeds(rows: Sequence[Mapping], seed_key: str = "seed") -> list[dict]
         c = dict(c, status="finished")
         c["name"] = "seed mean"
         out.append(c)
+    return out
+
+
+#: the per-run columns of a study table (docs/data/drag_vs_phi.csv): measured, so they do
+#: not name a point (t_end too: the seeds of one point may have run for different times)
+STUDY_MEASURED = ("N", "travel_L", "dV_over_V", "t_end", "steps", "dt_max", "wall_s")
+
+
+def study_table_rows(rows: Iterable[Mapping]) -> list[dict]:
+    """Rows of a study table (:data:`fpd_fv.sweep.STUDY_COLUMNS`; phi is the realised
+    area fraction, booleans true/false) as fit rows: phi_realised, C_D_ratio_err =
+    C_D_err / C_D1, stuck and converged as 1/0, status finished."""
+    out = []
+    for r in rows:
+        r = dict(r)
+        for k in ("stuck", "converged"):
+            v = str(r.get(k, "")).strip().lower()
+            r[k] = 1 if v in ("true", "1") else 0 if v in ("false", "0") else None
+        r["phi_realised"] = r.get("phi")
+        err, c1 = _num(r.get("C_D_err")), _num(r.get("C_D1"))
+        r["C_D_ratio_err"] = err / c1 if math.isfinite(err) and c1 > 0 else None
+        r.setdefault("status", "finished")
+        out.append(r)
     return out
 
 
@@ -330,16 +357,23 @@ def format_fit(res: dict) -> str:
 
 
 def _read_rows(path: Path) -> list[dict]:
+    """Rows of a sweep directory, a sweep.csv or a study table (drag_vs_phi.csv)."""
     if path.is_dir():
         from .sweep import collect_rows, load_sweep
 
         return collect_rows(load_sweep(path))
+    from .sweep.study import STUDY_COLUMNS
+
     with open(path, newline="", encoding="utf-8") as f:
-        return list(csv.DictReader(f))
+        reader = csv.DictReader(f)
+        rows = list(reader)
+    if tuple(reader.fieldnames or ()) == STUDY_COLUMNS:
+        return study_table_rows(rows)
+    return rows
 
 
 def fit_main(argv: list[str]) -> int:
-    """``fpd_fv fit SWEEP_DIR|sweep.csv [--by KEY ...] [--where KEY=VALUE ...]
+    """``fpd_fv fit SWEEP_DIR|sweep.csv|drag_vs_phi.csv [--by KEY ...] [--where KEY=VALUE ...]
     [--phi-min [METHOD=]PHI ...] [--phi-max [METHOD=]PHI ...]
     [--mode free|shared|both] [--out PATH]``."""
     from .files import write_json_atomic
@@ -348,7 +382,9 @@ def fit_main(argv: list[str]) -> int:
         prog="fpd_fv fit",
         description=f"Fit {MODEL} per method (Phi_J free per method, and shared), "
                     "weighted by the statistical errors; writes fit.json and fit.md.")
-    ap.add_argument("source", metavar="SWEEP_DIR", help="a sweep directory or a sweep.csv")
+    ap.add_argument("source", metavar="SWEEP_DIR",
+                    help="a sweep directory, its sweep.csv, or a study table "
+                         "(docs/data/drag_vs_phi.csv: one row per run)")
     ap.add_argument("--by", nargs="+", default=["method"],
                     help="keys that name a group (default: method)")
     ap.add_argument("--where", nargs="+", default=[], metavar="KEY=VALUE",

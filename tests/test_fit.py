@@ -155,3 +155,53 @@ def test_seeds_are_combined_into_their_mean_with_the_seed_to_seed_error():
     # a stuck seed makes the combined point stuck: left out
     rows[1]["stuck"] = 1
     assert len(fit_rows(rows, mode="free")["groups"]["fpd"]["phi"]) == len(PHI) - 1
+
+
+def test_seeds_combine_whatever_their_runs_measured_and_flagged():
+    """Seeds of one point whose runs raised different quality flags (or ran for
+    different times) are still one point: the flags and per-run columns are
+    measurements, not parameters.  (They once split a point into a seed mean and a
+    lone seed, fitted twice.)"""
+    phi, r, e = synthetic(0.72, 2.5, 0.0, 0)
+    rows = []
+    for seed, f in ((1, 0.9), (2, 1.1), (3, 1.0)):
+        rows += rows_for("fpd", phi, f * r, 0.001 * r, seed=seed, converged=1)
+    for i, row in enumerate(rows):
+        row["quality_flags"] = "short_travel" if i % 3 == 0 else ""
+        row["steps"] = 1000 + i
+    g = fit_rows(rows, mode="free")["groups"]["fpd"]
+    assert len(g["phi"]) == len(PHI)
+    np.testing.assert_allclose(g["ratio"], r, rtol=1e-12)
+
+
+def test_fit_command_reads_a_study_table(tmp_path):
+    """`fpd_fv fit docs/data/drag_vs_phi.csv`: one row per run (phi realised, booleans
+    true/false, C_D_err in C_D units), combined into seed means; a stuck run's point
+    is left out."""
+    from fpd_fv.sweep import merge_study_csv
+
+    phi, r, _ = synthetic(0.72, 2.5, 0.0, 0)
+    C1 = 19.5
+    rows = []
+    for seed, f in ((1, 0.95), (2, 1.05)):
+        for p, x in zip(phi, r):
+            rows.append({"method": "fpd", "L": 64, "phi": p, "seed": seed, "N": 10,
+                         "F": 0.5, "C_D": f * x * C1, "C_D_err": 0.01 * x * C1, "C_D1": C1,
+                         "C_D_ratio": f * x, "travel_L": 2.0 + seed, "stuck": False,
+                         "converged": seed == 1, "dV_over_V": 0.3,
+                         "t_end": 1e4 * seed, "steps": 100 * seed, "dt_max": 16.0,
+                         "wall_s": 1.0 * seed})
+    rows[0].update(stuck=True, C_D=None, C_D_err=None, C_D_ratio=None)
+    path = tmp_path / "drag_vs_phi.csv"
+    merge_study_csv(path, rows)
+    out = subprocess.run([sys.executable, "-m", "fpd_fv", "fit", str(path), "--mode",
+                          "free", "--where", "L=64"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    res = json.loads((tmp_path / "fit.json").read_text())
+    g = res["groups"]["fpd"]
+    np.testing.assert_allclose(g["phi"], phi[1:])
+    np.testing.assert_allclose(g["ratio"], r[1:], rtol=1e-12)
+    # seed-to-seed error of (0.95, 1.05) x: std 0.0707 x over sqrt(2) = 0.05 x
+    np.testing.assert_allclose(g["ratio_err"], 0.05 * r[1:], rtol=1e-9)
+    assert g["converged"] == [False] * (len(PHI) - 1)
+    assert res["free"]["fpd"]["phi_J"] == pytest.approx(0.72, abs=1e-6)

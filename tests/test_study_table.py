@@ -71,3 +71,14 @@ def test_guessed_drag_grows_with_phi_and_stays_finite_beyond_the_guessed_jamming
         assert r[0] == 1.0 and all(a < b for a, b in zip(r[:4], r[1:4]))
         assert r[4] == r[5] == (1 - 0.98) ** (-alpha)
         assert abs(guessed_ratio(method, 0.5) - (1 - 0.5 / phi_J) ** (-alpha)) < 1e-12
+
+
+def test_numpy_scalars_are_written_as_plain_numbers(tmp_path):
+    import numpy as np
+
+    p = tmp_path / "t.csv"
+    merge_study_csv(p, [row(phi=np.float64(0.65), C_D=np.float64(900.0), seed=np.int64(2),
+                            stuck=np.bool_(False))])
+    r = read_study_csv(p)[0]
+    assert (r["phi"], r["C_D"], r["seed"], r["stuck"]) == (0.65, 900.0, 2, False)
+    assert "np." not in p.read_text()

@@ -18,8 +18,8 @@ __all__ = ["study_arguments", "only_sizes", "only_phis", "DRAG_GUESS", "guessed_
 
 #: the divergence law (Phi_J, alpha) per method used only to size study runs: the seed-mean
 #: fit of the L = 64 sweep with three seeds (docs/data/fit_phi_L64_3seeds.json, FPD
-#: 0.772 / 2.11, RD 0.726 / 0.64 for Phi >= 0.5).  A better guess only changes run lengths.
-DRAG_GUESS = {"fpd": (0.772, 2.11), "rd": (0.726, 0.64)}
+#: 0.761 / 2.06, RD 0.724 / 0.63 for Phi >= 0.5).  A better guess only changes run lengths.
+DRAG_GUESS = {"fpd": (0.761, 2.06), "rd": (0.724, 0.63)}
 
 
 def guessed_ratio(method: str, phi: float) -> float:
@@ -170,6 +170,8 @@ def study_rows(sweep_dir) -> list[dict]:
 
 
 def _cell(v):
+    if hasattr(v, "item") and not isinstance(v, (str, bytes)):  # a numpy scalar
+        v = v.item()
     if isinstance(v, bool):
         return "true" if v else "false"
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
