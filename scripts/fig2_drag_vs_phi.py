@@ -61,12 +61,14 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     study_arguments(ap, f"results/{NAME}", sizes=True, phis=True)
     ap.add_argument("--seeds", type=int, default=1, help="random starts per point")
+    ap.add_argument("--methods", nargs="+", choices=("fpd", "rd"), default=["fpd", "rd"],
+                    help="run only these methods (the others are left as they are)")
     args = ap.parse_args(argv)
     out = study_out(args, f"results/{NAME}")
     quick = args.quick
     phis = only_phis(PHI_QUICK if quick else PHI_FULL, args)
     sizes = {m: only_sizes(Ls, args) for m, Ls in (SIZES_QUICK if quick else SIZES_FULL).items()}
-    sizes = {m: Ls for m, Ls in sizes.items() if Ls}
+    sizes = {m: Ls for m, Ls in sizes.items() if Ls and m in args.methods}
     travel, t_min, t_max = (0.5, 1500.0, 3000.0) if quick else (N_TRAVEL, 3000.0, 1.5e6)
 
     # ------------------------------------------------------------ the sweep
