@@ -1,6 +1,8 @@
 """The study's data tables (docs/data/drag_vs_phi.csv, drag_vs_F.csv): exactly the
 agreed columns, booleans as true/false, a missing C_D empty, and a rerun of a run
 replacing its row rather than adding one."""
+import pytest
+
 from fpd_fv.sweep import STUDY_COLUMNS, merge_study_csv, read_study_csv
 
 HEADER = ("method,L,phi,seed,N,F,C_D,C_D_err,C_D1,C_D_ratio,travel_L,stuck,converged,"
@@ -82,3 +84,32 @@ def test_numpy_scalars_are_written_as_plain_numbers(tmp_path):
     r = read_study_csv(p)[0]
     assert (r["phi"], r["C_D"], r["seed"], r["stuck"]) == (0.65, 900.0, 2, False)
     assert "np." not in p.read_text()
+
+
+def test_plot_study_seed_means_and_figure(tmp_path):
+    """scripts/plot_study.py: seed means of the committed table (stuck runs left out,
+    the seed-to-seed error over the moving ones) and a figure, from the table alone."""
+    import math
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    rows = [row(seed=1, C_D=900.0, dV_over_V=0.5), row(seed=2, C_D=1100.0, dV_over_V=0.7),
+            row(seed=3, C_D=None, stuck=True),
+            row(method="rd", seed=1, C_D=80.0, converged=False)]
+    merge_study_csv(tmp_path / "drag_vs_phi.csv", rows)
+    script = Path(__file__).resolve().parents[1] / "scripts" / "plot_study.py"
+    out = subprocess.run([sys.executable, str(script), "--data", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "drag_vs_phi_all.png").stat().st_size > 10000
+    import csv
+
+    means = list(csv.DictReader(open(tmp_path / "drag_vs_phi_seed_means.csv")))
+    fpd = next(m for m in means if m["method"] == "fpd")
+    assert (fpd["n_runs"], fpd["n_stuck"]) == ("3", "1")
+    assert float(fpd["C_D_ratio"]) == pytest.approx(1000.0 / 19.5)
+    assert float(fpd["C_D_ratio_err"]) == pytest.approx(100.0 * math.sqrt(2) / 19.5 / math.sqrt(2))
+    assert float(fpd["dV_over_V"]) == pytest.approx(0.6)
+    rd = next(m for m in means if m["method"] == "rd")
+    assert rd["C_D_ratio_err"] == "" and rd["n_not_converged"] == "1"
