@@ -18,8 +18,9 @@ cylinders (Hasimoto / Sangani-Acrivos, docs/physics.md 6.1), c = pi a_h^2/L^2,
 does not describe the table: at F = 0.5 the Oseen length eta_s/(rho V) is about 44
 at L = 64 and 15 at L = 256, so the box Reynolds number Re_L = rho V L / eta_s runs
 from 1.5 to 20 and inertia stiffens the drag in the large boxes (a Stokes fit to
-L = 64, 128, 256 leaves residuals of 3, -1, -8 % and at L = 512 reads 14-15 % below
-the inertial law).  With three or
+L = 64, 128, 256 leaves residuals of 3, -1, -8 % and reads 17 % below the computed
+L = 512 value, which the inertial law fitted to the same three sizes predicted within
+3.3 % (A) and 2.3 % (B)).  With three or
 more computed sizes the extrapolation therefore uses the *inertial law*
 
     C_hyd(L) = 4 pi eta_s / [ D_0(L) - ln(1 + beta Re_L) ],   Re_L = rho F L / (eta_s C_hyd),
@@ -233,8 +234,8 @@ def friction(L, radius, xi=1.0, table=None, *, eta_p=50.0, eta_s=1.0, rho=1.0):
     table : a table dict, a :class:`DragTable`, a path, or None for the packaged table
 
     Returns ``(zeta, info)``: ``info`` is "computed" for a table entry, or
-    "extrapolated (inertial law fitted to L = 64, 128, 256; a_h = 10.28, beta = 0.0114;
-    largest fit residual 1.4%)" (module docstring; the Stokes law, beta = 0, when the
+    "extrapolated (inertial law fitted to L = 64, 128, 256, 512; a_h = 10.2239,
+    beta = 0.01365; largest fit residual 1.9%)" (module docstring; the Stokes law, beta = 0, when the
     table holds fewer than :data:`INERTIAL_MIN_SIZES` sizes of this radius).  The
     residual is that of the fit; the uncertainty of the form itself is larger (module
     docstring).  Raises LookupError when the table holds nothing for this radius and

@@ -84,26 +84,34 @@ def test_extrapolation_reproduces_the_law(beta):
 
 
 def test_shipped_table_extrapolates_with_the_inertial_law():
-    """The computed C_D^(1)(L) at F = 0.5 bend away from the Stokes law (inertia): the
-    inertial law fits the three sizes of each radius within 1.5 %, where the Stokes
-    law misses the L = 256 point by 8 %; at L = 512 it gives 14-15 % more drag."""
+    """The computed C_D^(1)(L) at F = 0.5 bend away from the Stokes law (inertia).  The
+    inertial law fitted to L = 64, 128, 256 predicted the later computed L = 512 value
+    within the 6 % that docs/physics.md §4.2 gave as the uncertainty of that
+    extrapolation (measured: -3.3 % A, -2.3 % B), where the Stokes law fitted to the same
+    sizes is 17 % low; fitted to all four sizes the inertial law stays within 2 % of
+    each, and it is what L = 1024 is extrapolated with."""
     table = fr.load_table()
     for radius in (8.96, 6.4):
         om, om2 = shape_factors(radius, 1.0)
         mine = sorted((e for e in table["entries"] if e["radius"] == radius),
                       key=lambda e: e["L"])
         Ls = [e["L"] for e in mine]
-        assert Ls == [64, 128, 256]
+        assert Ls == [64, 128, 256, 512]
         C = [e["C_D1"] * om / om2 for e in mine]
-        a_s = fr.fit_hydrodynamic_radius(Ls, C, radius)
-        stokes = max(abs(fr.hasimoto_drag(x, a_s) / c - 1) for x, c in zip(Ls, C))
+        # out of sample: fit the first three sizes, predict the fourth
+        a3, b3 = fr.fit_inertial_law(Ls[:3], C[:3], radius)
+        a_s = fr.fit_hydrodynamic_radius(Ls[:3], C[:3], radius)
+        assert abs(fr.inertial_drag(512, a3, b3) / C[3] - 1) < 0.06
+        assert fr.hasimoto_drag(512, a_s) / C[3] - 1 < -0.12
+        # all four sizes: the law the table extrapolates with
         a_h, beta = fr.fit_inertial_law(Ls, C, radius)
         inertial = max(abs(fr.inertial_drag(x, a_h, beta) / c - 1) for x, c in zip(Ls, C))
-        assert stokes > 0.07 and inertial < 0.015 and beta > 0
-        zeta, info = fr.friction(512, radius)
-        assert zeta == pytest.approx(fr.inertial_drag(512, a_h, beta) * om2 / om, rel=1e-9)
-        assert 1.12 < zeta / (fr.hasimoto_drag(512, a_s) * om2 / om) < 1.2
-        assert "inertial law" in info and "residual" in info
+        assert inertial < 0.02 and beta > 0
+        assert fr.friction(512, radius) == (mine[-1]["C_D1"], "computed")
+        zeta, info = fr.friction(1024, radius)
+        assert zeta == pytest.approx(fr.inertial_drag(1024, a_h, beta) * om2 / om, rel=1e-9)
+        assert zeta < mine[-1]["C_D1"]
+        assert "inertial law" in info and "64, 128, 256, 512" in info and "residual" in info
 
 
 def test_lookup_refuses_other_radius_or_fluid():
