@@ -27,7 +27,8 @@ COLUMNS = ("method", "L", "phi", "F", "n_runs", "n_stuck", "n_not_converged", "C
 
 def seed_means(rows, F=0.5):
     """One row per (method, L, phi) at drive F: the mean over the moving runs of
-    C_D/C_D^(1) and dV_p/V_p, with the seed-to-seed standard error (None for one run)."""
+    C_D/C_D^(1) and dV_p/V_p, with the seed-to-seed standard error; for a single run,
+    its own statistical error of C_D/C_D^(1) (C_D_err / C_D1) and none for dV_p/V_p."""
     groups = defaultdict(list)
     for r in rows:
         if r["F"] is not None and math.isclose(r["F"], F):
@@ -42,6 +43,8 @@ def seed_means(rows, F=0.5):
             v = np.array([r[k] for r in moving if r[k] is not None], dtype=float)
             row[k] = float(v.mean()) if v.size else None
             row[k + "_err"] = float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else None
+        if len(moving) == 1 and moving[0]["C_D_err"] is not None and moving[0]["C_D1"]:
+            row["C_D_ratio_err"] = moving[0]["C_D_err"] / moving[0]["C_D1"]
         out.append(row)
     return out
 

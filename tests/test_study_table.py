@@ -112,4 +112,6 @@ def test_plot_study_seed_means_and_figure(tmp_path):
     assert float(fpd["C_D_ratio_err"]) == pytest.approx(100.0 * math.sqrt(2) / 19.5 / math.sqrt(2))
     assert float(fpd["dV_over_V"]) == pytest.approx(0.6)
     rd = next(m for m in means if m["method"] == "rd")
-    assert rd["C_D_ratio_err"] == "" and rd["n_not_converged"] == "1"
+    # a single run: its own statistical error (row(): C_D_err = 40)
+    assert float(rd["C_D_ratio_err"]) == pytest.approx(40.0 / 19.5)
+    assert rd["dV_over_V_err"] == "" and rd["n_not_converged"] == "1"
