@@ -27,7 +27,6 @@ import sys
 
 import numpy as np
 
-from fpd_fv.fit import divergence_law
 from fpd_fv.sweep import (guessed_ratio, load_sweep, run_study_sweep, study_arguments,
                           study_out, travel_t_end, write_sweep)
 

@@ -4,8 +4,10 @@ seed-to-seed errors.
 
 Runs nothing: it reads docs/data/drag_vs_phi.csv (one row per run, merged by the
 ``--data`` option of scripts/fig2_drag_vs_phi.py) and writes the seed means beside it
-(drag_vs_phi_seed_means.csv) and the figure.  Stuck runs are left out of a mean (and
-marked); a point with runs that did not travel 2 L after the transient is drawn open.
+(drag_vs_phi_seed_means.csv) and the figure.  Stuck runs are left out of a mean and
+counted (n_stuck); a point with runs that did not travel 2 L after the transient is
+drawn open.  (This differs from `fpd_fv fit`, where one stuck seed makes the point
+stuck; the committed table has no stuck run.)
 
 Run:   python scripts/plot_study.py [--data docs/data] [--docs docs/figures]
 """
