@@ -32,7 +32,7 @@ import numpy as np
 
 from fpd_fv.files import write_json_atomic
 from fpd_fv.fit import divergence_law, fit_rows, format_fit
-from fpd_fv.sweep import (guessed_ratio, merge_study_csv, only_phis, only_sizes,
+from fpd_fv.sweep import (STUDY_PHIS, guessed_ratio, merge_study_csv, only_phis, only_sizes,
                           run_study_sweep, study_arguments, study_out, study_rows,
                           travel_t_end, write_sweep)
 
@@ -40,7 +40,7 @@ NAME = "fig2_drag_vs_phi"
 
 # ---------------------------------------------------------------- parameters
 F = 0.5
-PHI_FULL = [0.1, 0.2, 0.3, 0.4, 0.5, 0.55, 0.6, 0.625, 0.65, 0.675, 0.7]
+PHI_FULL = list(STUDY_PHIS)
 PHI_QUICK = [0.3, 0.5, 0.6, 0.65]
 SIZES_FULL = {"fpd": [64, 128, 256], "rd": [64, 128, 256, 512, 1024]}
 SIZES_QUICK = {"fpd": [64, 128], "rd": [64, 128]}
@@ -61,9 +61,14 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     study_arguments(ap, f"results/{NAME}", sizes=True, phis=True)
     ap.add_argument("--seeds", type=int, default=1, help="random starts per point")
+    ap.add_argument("--first-seed", type=int, default=1, metavar="K",
+                    help="run only seeds K..SEEDS (a fresh checkout adds seeds 2-3 to "
+                         "committed seed-1 rows with --first-seed 2 --seeds 3)")
     ap.add_argument("--methods", nargs="+", choices=("fpd", "rd"), default=["fpd", "rd"],
                     help="run only these methods (the others are left as they are)")
     args = ap.parse_args(argv)
+    if not 1 <= args.first_seed <= args.seeds:
+        ap.error(f"--first-seed {args.first_seed}: must lie in 1..--seeds ({args.seeds})")
     out = study_out(args, f"results/{NAME}")
     quick = args.quick
     phis = only_phis(PHI_QUICK if quick else PHI_FULL, args)
@@ -78,7 +83,7 @@ def main(argv=None):
     for method, Ls in sizes.items():
         for L in Ls:
             for phi in phis:
-                for seed in range(1, args.seeds + 1):
+                for seed in range(args.first_seed, args.seeds + 1):
                     tq = t_max if L == 64 else t_max / 2 if quick else t_max
                     points.append({"method": method, "L": L, "phi": phi, "seed": seed,
                                    "run.t_end": run_length(method, L, phi, travel, t_min, tq)})

@@ -1,13 +1,15 @@
 """Figures 1 and 6 of the study from its committed table: C_D/C_D^(1) and the scaled
 velocity fluctuation dV_p/V_p against Phi, per method and box size, as seed means with
-seed-to-seed errors.
+seed-to-seed errors; and the box-size collapse of the ratio (fpd_fv.collapse).
 
 Runs nothing: it reads docs/data/drag_vs_phi.csv (one row per run, merged by the
-``--data`` option of scripts/fig2_drag_vs_phi.py) and writes the seed means beside it
-(drag_vs_phi_seed_means.csv) and the figure.  Stuck runs are left out of a mean and
-counted (n_stuck); a point with runs that did not travel 2 L after the transient is
-drawn open.  (This differs from `fpd_fv fit`, where one stuck seed makes the point
-stuck; the committed table has no stuck run.)
+``--data`` option of scripts/fig2_drag_vs_phi.py) and writes beside it the seed means
+(drag_vs_phi_seed_means.csv; the seeds combine as in `fpd_fv fit`: a point with a stuck
+seed is stuck and counted in n_stuck), the collapse across L per requested Phi
+(collapse_by_L.csv, its per-size rows in collapse_by_L_points.csv), and the figures
+drag_vs_phi_all.png and collapse_by_L.png.  A point with runs that did not travel 2 L
+after the transient is drawn open.  The collapse moves each point to the requested Phi
+along the divergence law of fpd_fv.sweep.DRAG_GUESS (the L = 64 fits).
 
 Run:   python scripts/plot_study.py [--data docs/data] [--docs docs/figures]
 """
@@ -21,42 +23,84 @@ from pathlib import Path
 
 import numpy as np
 
-from fpd_fv.sweep import read_study_csv
+from fpd_fv.collapse import COLLAPSE_COLUMNS, COLLAPSE_POINT_COLUMNS, size_collapse
+from fpd_fv.fit import combine_seeds, study_table_rows
+from fpd_fv.sweep import DRAG_GUESS, STUDY_PHIS, read_study_csv
 
 COLUMNS = ("method", "L", "phi", "F", "n_runs", "n_stuck", "n_not_converged", "C_D_ratio",
            "C_D_ratio_err", "dV_over_V", "dV_over_V_err")
 
 
 def seed_means(rows, F=0.5):
-    """One row per (method, L, phi) at drive F: the mean over the moving runs of
-    C_D/C_D^(1) and dV_p/V_p, with the seed-to-seed standard error; for a single run,
-    its own statistical error of C_D/C_D^(1) (C_D_err / C_D1) and none for dV_p/V_p."""
-    groups = defaultdict(list)
-    for r in rows:
-        if r["F"] is not None and math.isclose(r["F"], F):
-            groups[(r["method"], r["L"], round(r["phi"], 6))].append(r)
+    """One row per (method, L, phi) at drive F: C_D/C_D^(1) and dV_p/V_p as the seed
+    mean with the seed-to-seed standard error (:func:`fpd_fv.fit.combine_seeds`, the
+    rule `fpd_fv fit` uses: a point with a stuck seed is stuck and has no mean); for a
+    single run, its own statistical error of C_D/C_D^(1) (C_D_err / C_D1) and none for
+    dV_p/V_p."""
+    sel = [r for r in rows if r["F"] is not None and math.isclose(r["F"], F)]
     out = []
-    for (method, L, phi), rs in sorted(groups.items()):
-        moving = [r for r in rs if not r["stuck"] and r["C_D_ratio"] is not None]
-        row = {"method": method, "L": L, "phi": phi, "F": F, "n_runs": len(rs),
-               "n_stuck": sum(bool(r["stuck"]) for r in rs),
-               "n_not_converged": sum(not r["converged"] for r in rs)}
+    for r in combine_seeds(study_table_rows(sel)):
+        one = "n_seeds" not in r
+        stuck = bool(r.get("stuck"))
+        row = {"method": r["method"], "L": int(r["L"]), "phi": float(r["phi_realised"]),
+               "F": F, "n_runs": 1 if one else int(r["n_seeds"]),
+               "n_stuck": int(stuck) if one else int(r["n_stuck"]),
+               "n_not_converged": int(not r["converged"]) if one
+               else int(r["n_not_converged"])}
         for k in ("C_D_ratio", "dV_over_V"):
-            v = np.array([r[k] for r in moving if r[k] is not None], dtype=float)
-            row[k] = float(v.mean()) if v.size else None
-            row[k + "_err"] = float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else None
-        if len(moving) == 1 and moving[0]["C_D_err"] is not None and moving[0]["C_D1"]:
-            row["C_D_ratio_err"] = moving[0]["C_D_err"] / moving[0]["C_D1"]
+            v = None if stuck else r.get(k)
+            row[k] = None if v is None or not math.isfinite(float(v)) else float(v)
+            e = r.get(k + "_err") if row[k] is not None else None
+            row[k + "_err"] = None if e is None or not math.isfinite(float(e)) else float(e)
         out.append(row)
-    return out
+    return sorted(out, key=lambda r: (r["method"], r["L"], r["phi"]))
 
 
-def write_csv(path, rows):
+def write_csv(path, rows, columns=COLUMNS):
+    def cell(v):
+        if v is None or (isinstance(v, float) and not math.isfinite(v)):
+            return ""
+        return f"{v:.6g}" if isinstance(v, float) else v
+
     with open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS, lineterminator="\n")
+        w = csv.DictWriter(f, fieldnames=columns, lineterminator="\n")
         w.writeheader()
         for r in rows:
-            w.writerow({k: "" if r[k] is None else r[k] for k in COLUMNS})
+            w.writerow({k: cell(r[k]) for k in columns})
+
+
+def collapse_figure(points, summary, path):
+    """Each size's ratio at the requested Phi over the weighted mean of all sizes there,
+    per method, against Phi: a collapse is every marker on 1 within its error."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    mean = {(s["method"], s["phi_nominal"]): s["mean"] for s in summary}
+    methods = sorted({m for m, _ in mean})
+    fig, axes = plt.subplots(1, max(len(methods), 1), figsize=(5 * max(len(methods), 1), 3.8),
+                             squeeze=False)
+    marker = {64: "o", 128: "s", 256: "^", 512: "D", 1024: "v"}
+    for ax, method in zip(axes[0], methods):
+        for L in sorted({p["L"] for p in points if p["method"] == method}):
+            ps = [p for p in points if p["method"] == method and p["L"] == L
+                  and (method, p["phi_nominal"]) in mean]
+            if not ps:
+                continue
+            x = np.array([p["phi_nominal"] for p in ps]) + 0.002 * (math.log2(L) - 7)
+            m = np.array([mean[(method, p["phi_nominal"])] for p in ps])
+            y = np.array([p["ratio_at_nominal"] for p in ps]) / m
+            e = np.array([p["err_at_nominal"] for p in ps]) / m
+            ax.errorbar(x, y, e, fmt=marker.get(L, "o"), ms=5, capsize=2, label=f"L = {L}")
+        ax.axhline(1.0, color="k", lw=0.8)
+        ax.set_title(f"{method.upper()}: ratio over its mean across L", fontsize=10)
+        ax.set_xlabel(r"requested area fraction $\Phi$")
+        ax.set_ylabel(r"$(C_D/C_D^{(1)})_L \,/\, \langle C_D/C_D^{(1)} \rangle_L$")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def main(argv=None):
@@ -66,8 +110,18 @@ def main(argv=None):
     ap.add_argument("--docs", type=Path, default=None, metavar="DIR",
                     help="folder of the figure (default: the --data folder)")
     args = ap.parse_args(argv)
-    means = seed_means(read_study_csv(args.data / "drag_vs_phi.csv"))
+    table = read_study_csv(args.data / "drag_vs_phi.csv")
+    means = seed_means(table)
     write_csv(args.data / "drag_vs_phi_seed_means.csv", means)
+    points, summary = size_collapse(table, DRAG_GUESS, STUDY_PHIS)
+    write_csv(args.data / "collapse_by_L_points.csv", points, COLLAPSE_POINT_COLUMNS)
+    write_csv(args.data / "collapse_by_L.csv", summary, COLLAPSE_COLUMNS)
+    collapse_figure(points, summary, (args.docs or args.data) / "collapse_by_L.png")
+    for s in summary:
+        print(f"{s['method']:4s} Phi {s['phi_nominal']:.3f}  L {s['Ls']:14s} mean "
+              f"{s['mean']:9.3g} +- {s['mean_err']:.2g}  spread {100 * s['spread']:5.1f} %  "
+              f"chi2/dof {s['chi2']:7.1f}/{s['dof']}  d ln r/d ln L "
+              f"{s['slope_lnL']:+.3f} +- {s['slope_lnL_err']:.3f}")
 
     import matplotlib
     matplotlib.use("Agg")
@@ -104,7 +158,8 @@ def main(argv=None):
     fig.tight_layout()
     out = (args.docs or args.data) / "drag_vs_phi_all.png"
     fig.savefig(out, dpi=110)
-    print(f"-> {args.data / 'drag_vs_phi_seed_means.csv'}, {out}")
+    print(f"-> {args.data / 'drag_vs_phi_seed_means.csv'}, {args.data / 'collapse_by_L.csv'}, "
+          f"{out}")
 
 
 if __name__ == "__main__":

@@ -87,31 +87,42 @@ def test_numpy_scalars_are_written_as_plain_numbers(tmp_path):
 
 
 def test_plot_study_seed_means_and_figure(tmp_path):
-    """scripts/plot_study.py: seed means of the committed table (stuck runs left out,
-    the seed-to-seed error over the moving ones) and a figure, from the table alone."""
+    """scripts/plot_study.py: seed means of the committed table with the rule of
+    `fpd_fv fit` (a stuck seed makes the point stuck; the others average with the
+    seed-to-seed error), the collapse table and the figures, from the table alone."""
+    import csv
     import math
     import subprocess
     import sys
     from pathlib import Path
 
     rows = [row(seed=1, C_D=900.0, dV_over_V=0.5), row(seed=2, C_D=1100.0, dV_over_V=0.7),
-            row(seed=3, C_D=None, stuck=True),
-            row(method="rd", seed=1, C_D=80.0, converged=False)]
+            row(phi=0.6, seed=1, C_D=500.0), row(phi=0.6, seed=2, C_D=None, stuck=True),
+            row(method="rd", seed=1, C_D=80.0, converged=False),
+            row(L=128, seed=1, C_D=700.0)]
     merge_study_csv(tmp_path / "drag_vs_phi.csv", rows)
     script = Path(__file__).resolve().parents[1] / "scripts" / "plot_study.py"
     out = subprocess.run([sys.executable, str(script), "--data", str(tmp_path)],
                          capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "drag_vs_phi_all.png").stat().st_size > 10000
-    import csv
+    assert (tmp_path / "collapse_by_L.png").stat().st_size > 10000
 
     means = list(csv.DictReader(open(tmp_path / "drag_vs_phi_seed_means.csv")))
-    fpd = next(m for m in means if m["method"] == "fpd")
-    assert (fpd["n_runs"], fpd["n_stuck"]) == ("3", "1")
+    fpd = next(m for m in means if m["method"] == "fpd" and m["L"] == "64"
+               and float(m["phi"]) > 0.65)
+    assert (fpd["n_runs"], fpd["n_stuck"]) == ("2", "0")
     assert float(fpd["C_D_ratio"]) == pytest.approx(1000.0 / 19.5)
     assert float(fpd["C_D_ratio_err"]) == pytest.approx(100.0 * math.sqrt(2) / 19.5 / math.sqrt(2))
     assert float(fpd["dV_over_V"]) == pytest.approx(0.6)
+    assert float(fpd["dV_over_V_err"]) == pytest.approx(0.1)
+    stuck = next(m for m in means if m["method"] == "fpd" and float(m["phi"]) == 0.6)
+    assert (stuck["n_runs"], stuck["n_stuck"], stuck["C_D_ratio"]) == ("2", "1", "")
     rd = next(m for m in means if m["method"] == "rd")
     # a single run: its own statistical error (row(): C_D_err = 40)
     assert float(rd["C_D_ratio_err"]) == pytest.approx(40.0 / 19.5)
     assert rd["dV_over_V_err"] == "" and rd["n_not_converged"] == "1"
+    # the collapse: FPD at Phi = 0.65 from L = 64 (two seeds) and L = 128 (one)
+    col = list(csv.DictReader(open(tmp_path / "collapse_by_L.csv")))
+    assert [(c["method"], c["Ls"]) for c in col] == [("fpd", "64 128")]
+    assert float(col[0]["max_over_min"]) == pytest.approx(1000.0 / 700.0, rel=1e-4)

@@ -158,7 +158,8 @@ def collect_rows(sweep: Sweep) -> list[dict]:
 
 #: the columns of a seed-combined point
 SEED_COLUMNS = ("n_seeds", "n_stuck", "n_not_converged", "phi_realised", "C_D", "C_D_err",
-                "C_D_err_stat", "C_D_ratio", "C_D_ratio_err", "stuck", "converged")
+                "C_D_err_stat", "C_D_ratio", "C_D_ratio_err", "dV_over_V", "dV_over_V_err",
+                "stuck", "converged")
 
 
 def seed_means(rows, keys, seed_key="seed") -> list[dict]:
@@ -169,7 +170,8 @@ def seed_means(rows, keys, seed_key="seed") -> list[dict]:
     the keys, n_seeds, and, over the seeds, phi_realised (mean), C_D and C_D_ratio (the
     seed mean) with the seed-to-seed standard error std/sqrt(n) (``C_D_err``,
     ``C_D_ratio_err``) and the combined statistical error sqrt(sum err^2)/n
-    (``C_D_err_stat``).  A group with any stuck seed is stuck (no mean: the seeds do
+    (``C_D_err_stat``); dV_over_V likewise (seed mean, seed-to-seed error
+    ``dV_over_V_err``) where every seed has it.  A group with any stuck seed is stuck (no mean: the seeds do
     not agree that the probe moves); converged only when every seed is.  Returns []
     when the sweep does not vary ``seed_key``.
     """
@@ -196,10 +198,10 @@ def seed_means(rows, keys, seed_key="seed") -> list[dict]:
                    phi_realised=float(np.mean([f(r, "phi_realised") for r in rs])),
                    stuck=int(any(stuck)), converged=int(all(conv)),
                    C_D=None, C_D_err=None, C_D_err_stat=None, C_D_ratio=None,
-                   C_D_ratio_err=None)
+                   C_D_ratio_err=None, dV_over_V=None, dV_over_V_err=None)
         if not any(stuck):
             n = len(rs)
-            for k in ("C_D", "C_D_ratio"):
+            for k in ("C_D", "C_D_ratio", "dV_over_V"):
                 v = np.array([f(r, k) for r in rs])
                 if np.all(np.isfinite(v)):
                     row[k] = float(v.mean())

@@ -11,7 +11,8 @@ from .collect import collect, collect_rows
 from .execute import run_sweep
 from .spec import load_sweep
 
-__all__ = ["study_arguments", "only_sizes", "only_phis", "DRAG_GUESS", "guessed_ratio",
+__all__ = ["study_arguments", "only_sizes", "only_phis", "DRAG_GUESS", "STUDY_PHIS",
+           "guessed_ratio",
            "travel_t_end", "study_out", "run_study_sweep",
            "STUDY_COLUMNS", "study_rows", "read_study_csv", "merge_study_csv"]
 
@@ -20,6 +21,10 @@ __all__ = ["study_arguments", "only_sizes", "only_phis", "DRAG_GUESS", "guessed_
 #: fit of the L = 64 sweep with three seeds (docs/data/fit_phi_L64_3seeds.json, FPD
 #: 0.761 / 2.06, RD 0.724 / 0.63 for Phi >= 0.5).  A better guess only changes run lengths.
 DRAG_GUESS = {"fpd": (0.761, 2.06), "rd": (0.724, 0.63)}
+
+#: the area fractions the study requests (scripts/fig2_drag_vs_phi.py; the realised ones
+#: differ by up to about 0.01 because N is an integer)
+STUDY_PHIS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.55, 0.6, 0.625, 0.65, 0.675, 0.7)
 
 
 def guessed_ratio(method: str, phi: float) -> float:

@@ -1,0 +1,71 @@
+"""The box-size collapse of C_D/C_D^(1) (fpd_fv.collapse): the shift to the requested
+area fraction along the divergence law, the spread across L against the errors, and
+the slope in ln L."""
+import math
+
+import numpy as np
+import pytest
+
+from fpd_fv.collapse import size_collapse
+from fpd_fv.fit import divergence_law
+
+LAW = {"fpd": (0.76, 2.0)}
+
+
+def row(L, phi, seed=1, ratio=None, err_rel=0.02, stuck=False, F=0.5, method="fpd"):
+    if ratio is None:
+        ratio = float(divergence_law(phi, *LAW[method]))
+    c1 = 8.0
+    return {"method": method, "L": L, "phi": phi, "seed": seed, "F": F,
+            "C_D": None if stuck else ratio * c1,
+            "C_D_err": None if stuck else err_rel * ratio * c1, "C_D1": c1,
+            "C_D_ratio": None if stuck else ratio, "stuck": stuck, "converged": not stuck,
+            "N": 10, "travel_L": 2.5, "dV_over_V": 0.3, "t_end": 1e5, "steps": 100,
+            "dt_max": 16.0, "wall_s": 1.0}
+
+
+def test_points_on_the_law_collapse_after_the_shift():
+    """Sizes whose realised Phi differ (0.589, 0.597, 0.6) but lie on one law collapse
+    exactly once moved to the requested 0.6; unshifted they would spread by 10 %."""
+    rows = [row(64, 0.589), row(128, 0.597), row(256, 0.6)]
+    raw = [r["C_D_ratio"] for r in rows]
+    assert max(raw) / min(raw) > 1.1
+    points, summary = size_collapse(rows, LAW, [0.5, 0.6, 0.7])
+    (s,) = summary
+    assert (s["phi_nominal"], s["n_L"], s["Ls"]) == (0.6, 3, "64 128 256")
+    assert s["spread"] == pytest.approx(0.0, abs=1e-12)
+    assert s["chi2"] == pytest.approx(0.0, abs=1e-18)
+    assert s["mean"] == pytest.approx(float(divergence_law(0.6, *LAW["fpd"])))
+    assert s["slope_lnL"] == pytest.approx(0.0, abs=1e-12)
+    assert [p["shift"] > 1 for p in points] == [True, True, False]
+
+
+def test_a_size_trend_shows_in_spread_chi2_and_slope():
+    """A ratio that grows by 10 % per doubling of L: spread 0.21 over three sizes, the
+    slope ln 1.1 / ln 2, and chi^2 far above its dof at 2 % errors."""
+    r0 = float(divergence_law(0.4, *LAW["fpd"]))
+    rows = [row(L, 0.4, ratio=r0 * 1.1 ** k) for k, L in enumerate((64, 128, 256))]
+    _, (s,) = size_collapse(rows, LAW, [0.4])
+    assert s["max_over_min"] == pytest.approx(1.21)
+    assert s["slope_lnL"] == pytest.approx(math.log(1.1) / math.log(2))
+    # weighted slope error: errors 2 % of r in ln r, ln L spaced by ln 2
+    assert s["slope_lnL_err"] == pytest.approx(0.02 / (math.log(2) * math.sqrt(2)), rel=1e-6)
+    # each outer size lies about 5 errors from the weighted mean
+    assert 40 < s["chi2"] < 50 and s["dof"] == 2 and s["p"] < 1e-9
+
+
+def test_seeds_combine_with_their_scatter_and_stuck_or_far_points_drop_out():
+    rows = [row(64, 0.5, seed=1, ratio=10.0), row(64, 0.5, seed=2, ratio=12.0),
+            row(128, 0.5, ratio=11.0, err_rel=0.01),
+            row(128, 0.55, seed=1, stuck=True), row(64, 0.55),
+            row(64, 0.53),  # 0.03 from both requested values: no group
+            row(128, 0.5, F=1.0, ratio=50.0)]  # another drive
+    points, summary = size_collapse(rows, LAW, [0.5, 0.55])
+    assert sorted((p["L"], p["phi_nominal"]) for p in points) == [(64, 0.5), (64, 0.55),
+                                                                 (128, 0.5)]
+    p64 = next(p for p in points if p["L"] == 64 and p["phi_nominal"] == 0.5)
+    assert p64["n_seeds"] == 2 and p64["C_D_ratio"] == pytest.approx(11.0)
+    assert p64["C_D_ratio_err"] == pytest.approx(np.std([10.0, 12.0], ddof=1) / math.sqrt(2))
+    (s,) = summary  # 0.55 has one moving size only
+    assert s["phi_nominal"] == 0.5 and s["mean"] == pytest.approx(11.0)
+    assert s["chi2"] == pytest.approx(0.0, abs=1e-12)
