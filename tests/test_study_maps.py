@@ -1,0 +1,61 @@
+"""scripts/study_maps.py: the maps of a run's analysis kept as a small netCDF (float32,
+4 significant digits, the analysis' attributes), and the mean-flow figure."""
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+
+def _script():
+    path = Path(__file__).resolve().parents[1] / "scripts" / "study_maps.py"
+    spec = importlib.util.spec_from_file_location("study_maps", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _analysis(path, n=32):
+    c = -0.5 * n + np.arange(n) + 0.5
+    X, Y = np.meshgrid(c, c)
+    r2 = X ** 2 + Y ** 2 + 4.0
+    ds = xr.Dataset(
+        {"flow_u": (("y_rel", "x_rel"), 1.0 / r2 + 0.1 * (X ** 2 - Y ** 2) / r2 ** 2),
+         "flow_v": (("y_rel", "x_rel"), 0.2 * X * Y / r2 ** 2),
+         "flow_dv": (("y_rel", "x_rel"), 0.3 + 0.0 * X),
+         "relative_density": (("y_bin", "x_bin"), 1.0 + 0.01 * X),
+         "G_p": (("y_bin", "x_bin"), np.exp(-r2 / 50.0)),
+         "V_series": (("t_series",), np.ones(5))},
+        coords={"x_rel": c, "y_rel": c, "x_bin": c, "y_bin": c},
+        attrs={"Conventions": "CF-1.11", "title": "fpd_fv analysis (fpd, L=32)",
+               "a_probe": 4.0, "C_D": 30.0, "C_D_err": 1.5, "t_average_start": 100.0})
+    ds["flow_u"].attrs = {"long_name": "<u> / V_p", "units": "1"}
+    ds.to_netcdf(path)
+    return ds
+
+
+def test_keep_maps_keeps_the_maps_to_four_digits_and_the_attributes(tmp_path):
+    mod = _script()
+    src = _analysis(tmp_path / "analysis.nc")
+    dest = tmp_path / "maps" / "fpd_L32.nc"
+    mod.keep_maps(tmp_path / "analysis.nc", dest)
+    with xr.open_dataset(dest) as ds:
+        assert set(ds.data_vars) == {"flow_u", "flow_v", "flow_dv", "relative_density", "G_p"}
+        assert ds["flow_u"].dtype == np.float32
+        assert ds["flow_u"].attrs["long_name"] == "<u> / V_p"
+        assert ds.attrs["C_D"] == 30.0 and "study_maps" in ds.attrs["comment"]
+        for v in ("flow_u", "flow_v", "G_p", "relative_density"):
+            a, b = ds[v].values, src[v].values
+            scale = np.abs(b).max()
+            # 4 significant digits of each value; bit grooming keeps at least that
+            assert np.allclose(a, b, rtol=1e-3, atol=1e-6 * scale), v
+            assert not np.array_equal(a, b.astype(np.float32)), v  # quantized
+
+
+def test_flow_figure_draws(tmp_path):
+    mod = _script()
+    _analysis(tmp_path / "analysis.nc")
+    mod.keep_maps(tmp_path / "analysis.nc", tmp_path / "m.nc")
+    mod.flow_figure(tmp_path / "m.nc", tmp_path / "f.png", extent=3.0)
+    assert (tmp_path / "f.png").stat().st_size > 10000
