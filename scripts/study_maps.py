@@ -70,7 +70,7 @@ def keep_maps(analysis_nc: Path, dest: Path) -> None:
     tmp.replace(dest)
 
 
-def flow_figure(nc: Path, png: Path, extent=8.0) -> None:
+def flow_figure(nc: Path, png: Path, extent=8.0, label: str = "") -> None:
     """Mean flow (speed and streamlines) and its deviation around the probe, within
     +-extent a_p; x along the drive, y up (origin lower)."""
     import matplotlib
@@ -83,13 +83,13 @@ def flow_figure(nc: Path, png: Path, extent=8.0) -> None:
         x = ds["x_rel"].values / a
         y = ds["y_rel"].values / a
         u, v, dv = (ds[k].values for k in ("flow_u", "flow_v", "flow_dv"))
-        title = (f"{ds.attrs.get('title', '')}\nC_D = {float(ds.attrs['C_D']):.4g} ± "
+        title = (f"{label or ds.attrs.get('title', '')}: C_D = {float(ds.attrs['C_D']):.4g} ± "
                  f"{float(ds.attrs['C_D_err']):.2g}, window from t = "
                  f"{float(ds.attrs['t_average_start']):.3g}")
     sel_x, sel_y = np.abs(x) <= extent, np.abs(y) <= extent
     x, y = x[sel_x], y[sel_y]
     u, v, dv = (q[np.ix_(sel_y, sel_x)] for q in (u, v, dv))
-    fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.4))
+    fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.6))
     im = axes[0].pcolormesh(x, y, np.hypot(u, v), shading="auto", cmap="viridis")
     axes[0].streamplot(x, y, u, v, color="w", linewidth=0.6, density=1.2, arrowsize=0.7)
     fig.colorbar(im, ax=axes[0], label=r"$|\langle v\rangle| / \bar V_p$")
@@ -138,7 +138,10 @@ def main(argv=None):
             dest = args.data / "maps" / f"{name}.nc"
             keep_maps(work / "output" / "analysis.nc", dest)
         if v["method"] == "fpd":
-            flow_figure(dest, (args.docs or args.data / "maps") / f"mean_flow_{name}.png")
+            label = (f"FPD, L = {int(v['L'])}, Phi = {float(v['phi']):g} (requested), "
+                     f"seed {int(v.get('seed', 1))}")
+            flow_figure(dest, (args.docs or args.data / "maps") / f"mean_flow_{name}.png",
+                        label=label)
         print(f"-> {dest} ({dest.stat().st_size / 1e3:.0f} kB)")
     return 0
 
