@@ -36,10 +36,11 @@ import numpy as np
 
 from .fit import combine_seeds, study_table_rows
 
-__all__ = ["size_collapse", "COLLAPSE_POINT_COLUMNS", "COLLAPSE_COLUMNS"]
+__all__ = ["size_collapse", "mobility_fit", "COLLAPSE_POINT_COLUMNS", "COLLAPSE_COLUMNS",
+           "MOBILITY_COLUMNS"]
 
 #: columns of the per-size table
-COLLAPSE_POINT_COLUMNS = ("method", "phi_nominal", "L", "phi", "n_seeds", "C_D_ratio",
+COLLAPSE_POINT_COLUMNS = ("method", "phi_nominal", "L", "phi", "n_seeds", "C_D1", "C_D_ratio",
                           "C_D_ratio_err", "shift", "ratio_at_nominal", "err_at_nominal")
 #: columns of the per-(method, phi) summary
 COLLAPSE_COLUMNS = ("method", "phi_nominal", "n_L", "Ls", "mean", "mean_err", "spread",
@@ -96,8 +97,13 @@ def size_collapse(rows: Iterable[Mapping], laws: Mapping[str, tuple[float, float
         if not math.isfinite(s):
             continue
         n = int(_num(r.get("n_seeds"))) if math.isfinite(_num(r.get("n_seeds"))) else 1
+        # the seeds of a point share C_D1 (one L, one probe), so the ratio of the means
+        # is C_D1 exactly; a single run carries it
+        c1 = _num(r.get("C_D1"))
+        if not math.isfinite(c1):
+            c1 = _num(r.get("C_D")) / ratio
         points.append({"method": method, "phi_nominal": phi0, "L": int(_num(r.get("L"))),
-                       "phi": phi, "n_seeds": n, "C_D_ratio": ratio,
+                       "phi": phi, "n_seeds": n, "C_D1": c1, "C_D_ratio": ratio,
                        "C_D_ratio_err": err, "shift": s, "ratio_at_nominal": ratio * s,
                        "err_at_nominal": err * s if math.isfinite(err) else math.nan})
     points.sort(key=lambda p: (p["method"], p["phi_nominal"], p["L"]))
@@ -130,3 +136,55 @@ def size_collapse(rows: Iterable[Mapping], laws: Mapping[str, tuple[float, float
                         "p": float(chi2_dist.sf(chi2, dof)), "slope_lnL": slope,
                         "slope_lnL_err": slope_err})
     return points, summary
+
+
+#: columns of :func:`mobility_fit`
+MOBILITY_COLUMNS = ("method", "phi_nominal", "n_L", "Ls", "ratio_inf", "ratio_inf_err",
+                    "m_local", "m_local_err", "m_local_sigma", "chi2", "dof")
+
+
+def mobility_fit(points: Sequence[Mapping]) -> list[dict]:
+    """The probe's mobility against the lone probe's across box sizes (physics.md §5.11).
+
+    If the probe's surroundings act as a continuum of viscosity eta_inf eta_s beyond a
+    near field of fixed extent, the mobilities of the two regions add, and across L
+
+        1 / C_D(Phi, L) = m_local(Phi) + [1 / C_D^(1)(L)] / eta_inf(Phi),
+
+    a straight line in x = 1/C_D^(1)(L).  m_local = 0 is the collapse (C_D/C_D^(1) =
+    eta_inf at every L); m_local > 0 (a near field more mobile than the continuum,
+    e.g. solvent between the probe and its first neighbours) makes the ratio grow with
+    L towards eta_inf, which is its large-box value.  ``points``: the per-size rows of
+    :func:`size_collapse` (moved to the requested Phi).  Per (method, Phi) with at
+    least two sizes: the weighted straight-line fit (errors of 1/C_D from those of
+    the ratio; x exact), ``ratio_inf`` = 1/slope with its error, ``m_local`` with its
+    error and its distance from 0 in errors (``m_local_sigma``), chi^2 and
+    dof = n_L - 2 (0 for two sizes: the line is then exact).
+    """
+    out = []
+    for key in sorted({(p["method"], p["phi_nominal"]) for p in points}):
+        ps = [p for p in points if (p["method"], p["phi_nominal"]) == key
+              and math.isfinite(p["err_at_nominal"]) and p["err_at_nominal"] > 0
+              and math.isfinite(p.get("C_D1", math.nan))]
+        if len({p["L"] for p in ps}) < 2:
+            continue
+        x = np.array([1.0 / p["C_D1"] for p in ps])
+        r = np.array([p["ratio_at_nominal"] for p in ps])
+        y = 1.0 / (r / x)  # 1/C_D = x / r
+        sy = y * np.array([p["err_at_nominal"] for p in ps]) / r
+        w = 1.0 / sy ** 2
+        S, Sx, Sy = w.sum(), (w * x).sum(), (w * y).sum()
+        Sxx, Sxy = (w * x * x).sum(), (w * x * y).sum()
+        det = S * Sxx - Sx ** 2
+        slope = (S * Sxy - Sx * Sy) / det
+        icpt = (Sxx * Sy - Sx * Sxy) / det
+        slope_err, icpt_err = math.sqrt(S / det), math.sqrt(Sxx / det)
+        chi2 = float(np.sum(w * (y - icpt - slope * x) ** 2))
+        out.append({"method": key[0], "phi_nominal": key[1], "n_L": len(ps),
+                    "Ls": " ".join(str(p["L"]) for p in ps),
+                    "ratio_inf": float(1.0 / slope) if slope > 0 else math.nan,
+                    "ratio_inf_err": float(slope_err / slope ** 2) if slope > 0 else math.nan,
+                    "m_local": float(icpt), "m_local_err": icpt_err,
+                    "m_local_sigma": float(icpt / icpt_err), "chi2": chi2,
+                    "dof": len(ps) - 2})
+    return out

@@ -6,8 +6,9 @@ Runs nothing: it reads docs/data/drag_vs_phi.csv (one row per run, merged by the
 ``--data`` option of scripts/fig2_drag_vs_phi.py) and writes beside it the seed means
 (drag_vs_phi_seed_means.csv; the seeds combine as in `fpd_fv fit`: a point with a stuck
 seed is stuck and counted in n_stuck), the collapse across L per requested Phi
-(collapse_by_L.csv, its per-size rows in collapse_by_L_points.csv), and the figures
-drag_vs_phi_all.png and collapse_by_L.png.  A point with runs that did not travel 2 L
+(collapse_by_L.csv, its per-size rows in collapse_by_L_points.csv), the fit of the
+probe's mobility against the lone probe's across L (collapse_mobility.csv), and the
+figures drag_vs_phi_all.png, collapse_by_L.png and collapse_mobility.png.  A point with runs that did not travel 2 L
 after the transient is drawn open.  The collapse moves each point to the requested Phi
 along the divergence law of fpd_fv.sweep.DRAG_GUESS (the L = 64 fits).
 
@@ -23,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fpd_fv.collapse import COLLAPSE_COLUMNS, COLLAPSE_POINT_COLUMNS, size_collapse
+from fpd_fv.collapse import (COLLAPSE_COLUMNS, COLLAPSE_POINT_COLUMNS, MOBILITY_COLUMNS,
+                             mobility_fit, size_collapse)
 from fpd_fv.fit import combine_seeds, study_table_rows
 from fpd_fv.sweep import DRAG_GUESS, STUDY_PHIS, read_study_csv
 
@@ -67,6 +69,50 @@ def write_csv(path, rows, columns=COLUMNS):
         w.writeheader()
         for r in rows:
             w.writerow({k: cell(r[k]) for k in columns})
+
+
+def mobility_figure(points, mobility, path):
+    """1/C_D against the lone probe's 1/C_D^(1)(L), per requested Phi, with the fitted
+    lines 1/C_D = m_local + (1/C_D^(1))/eta_inf (fpd_fv.collapse.mobility_fit), each
+    scaled by its eta_inf: a line on the dotted diagonal is the collapse.  Only the Phi
+    with three sizes or more are drawn."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    methods = sorted({m["method"] for m in mobility if m["n_L"] >= 3})
+    fig, axes = plt.subplots(1, max(len(methods), 1), figsize=(5 * max(len(methods), 1), 3.8),
+                             squeeze=False)
+    for ax, method in zip(axes[0], methods):
+        # three sizes or more (two fix the line exactly); every other requested Phi
+        fits = [m for m in mobility if m["method"] == method and m["n_L"] >= 3
+                and m["phi_nominal"] not in (0.55, 0.625, 0.675)]
+        for k, f in enumerate(fits):
+            ps = [p for p in points if p["method"] == method
+                  and p["phi_nominal"] == f["phi_nominal"]]
+            x = np.array([1.0 / p["C_D1"] for p in ps])
+            r = np.array([p["ratio_at_nominal"] for p in ps])
+            y = x / r
+            e = y * np.array([p["err_at_nominal"] for p in ps]) / r
+            c = f"C{k % 10}"
+            # scaled by the large-box ratio so that every Phi fits in one panel
+            scale = f["ratio_inf"] if math.isfinite(f["ratio_inf"]) else 1.0
+            ax.errorbar(x, y * scale, e * scale, fmt="o", ms=4, color=c, capsize=2,
+                        label=rf"$\Phi$ = {f['phi_nominal']:g}")
+            xx = np.linspace(0.0, x.max() * 1.05, 20)
+            ax.plot(xx, (f["m_local"] + xx / scale) * scale, "-", lw=0.8, color=c)
+        ax.plot([0, ax.get_xlim()[1]], [0, ax.get_xlim()[1]], "k:", lw=0.8)
+        ax.set_xlim(left=0)
+        ax.set_ylim(bottom=0)
+        ax.set_xlabel(r"$1 / C_D^{(1)}(L)$")
+        ax.set_ylabel(r"$\eta_\infty / C_D$")
+        ax.set_title(f"{method.upper()}: mobility against the lone probe's "
+                     "(dotted: collapse)", fontsize=9)
+        ax.legend(fontsize=7, ncol=2)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def collapse_figure(points, summary, path):
@@ -116,12 +162,20 @@ def main(argv=None):
     points, summary = size_collapse(table, DRAG_GUESS, STUDY_PHIS)
     write_csv(args.data / "collapse_by_L_points.csv", points, COLLAPSE_POINT_COLUMNS)
     write_csv(args.data / "collapse_by_L.csv", summary, COLLAPSE_COLUMNS)
+    mobility = mobility_fit(points)
+    write_csv(args.data / "collapse_mobility.csv", mobility, MOBILITY_COLUMNS)
     collapse_figure(points, summary, (args.docs or args.data) / "collapse_by_L.png")
+    mobility_figure(points, mobility, (args.docs or args.data) / "collapse_mobility.png")
     for s in summary:
         print(f"{s['method']:4s} Phi {s['phi_nominal']:.3f}  L {s['Ls']:14s} mean "
               f"{s['mean']:9.3g} +- {s['mean_err']:.2g}  spread {100 * s['spread']:5.1f} %  "
               f"chi2/dof {s['chi2']:7.1f}/{s['dof']}  d ln r/d ln L "
               f"{s['slope_lnL']:+.3f} +- {s['slope_lnL_err']:.3f}")
+    for m in mobility:
+        print(f"{m['method']:4s} Phi {m['phi_nominal']:.3f}  L {m['Ls']:14s} large-box ratio "
+              f"{m['ratio_inf']:9.3g} +- {m['ratio_inf_err']:.2g}  m_local {m['m_local']:.3g} "
+              f"+- {m['m_local_err']:.2g} ({m['m_local_sigma']:+.1f} sigma)  chi2/dof "
+              f"{m['chi2']:.1f}/{m['dof']}")
 
     import matplotlib
     matplotlib.use("Agg")

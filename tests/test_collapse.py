@@ -69,3 +69,30 @@ def test_seeds_combine_with_their_scatter_and_stuck_or_far_points_drop_out():
     (s,) = summary  # 0.55 has one moving size only
     assert s["phi_nominal"] == 0.5 and s["mean"] == pytest.approx(11.0)
     assert s["chi2"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_mobility_fit_recovers_a_near_field_mobility_and_the_large_box_ratio():
+    """Drag built from 1/C_D = m + (1/C_D1)/eta over three boxes: the fit returns eta and
+    m exactly with chi^2 = 0; without the near field (m = 0) the ratio is eta at every L
+    and the fitted m is 0."""
+    from fpd_fv.collapse import mobility_fit
+
+    c1 = {64: 19.5, 128: 9.46, 256: 6.52}
+    for m, eta in ((0.004, 25.0), (0.0, 25.0)):
+        rows = []
+        for L, c in c1.items():
+            cd = 1.0 / (m + 1.0 / (c * eta))
+            r = {**row(L, 0.5, ratio=cd / c)}
+            r["C_D1"] = c
+            r["C_D"], r["C_D_err"] = cd, 0.02 * cd
+            rows.append(r)
+        points, summary = size_collapse(rows, LAW, [0.5])
+        (f,) = mobility_fit(points)
+        assert f["ratio_inf"] == pytest.approx(eta, rel=1e-9)
+        assert f["m_local"] == pytest.approx(m, abs=1e-12)
+        assert f["chi2"] == pytest.approx(0.0, abs=1e-12) and f["dof"] == 1
+        if m == 0.0:
+            assert summary[0]["spread"] == pytest.approx(0.0, abs=1e-12)
+        else:
+            # the ratio grows with L towards eta: slope in ln L positive
+            assert summary[0]["slope_lnL"] > 0.2 and f["m_local_sigma"] > 5
