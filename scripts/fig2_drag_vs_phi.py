@@ -68,6 +68,10 @@ def main(argv=None):
     ap.add_argument("--first-seed", type=int, default=1, metavar="K",
                     help="run only seeds K..SEEDS (a fresh checkout adds seeds 2-3 to "
                          "committed seed-1 rows with --first-seed 2 --seeds 3)")
+    ap.add_argument("--travel", type=float, default=N_TRAVEL, metavar="N",
+                    help=f"box lengths of travel a run is sized for at the guessed drag "
+                         f"(default {N_TRAVEL:g}; more where the drag exceeds the L = 64 "
+                         f"guess, e.g. FPD at L = 256)")
     ap.add_argument("--methods", nargs="+", choices=("fpd", "rd"), default=["fpd", "rd"],
                     help="run only these methods (the others are left as they are)")
     args = ap.parse_args(argv)
@@ -78,7 +82,7 @@ def main(argv=None):
     phis = only_phis(PHI_QUICK if quick else PHI_FULL, args)
     sizes = {m: only_sizes(Ls, args) for m, Ls in (SIZES_QUICK if quick else SIZES_FULL).items()}
     sizes = {m: Ls for m, Ls in sizes.items() if Ls and m in args.methods}
-    travel, t_min, t_max = (0.5, 1500.0, 3000.0) if quick else (N_TRAVEL, 3000.0, 1.5e6)
+    travel, t_min, t_max = (0.5, 1500.0, 3000.0) if quick else (args.travel, 3000.0, 1.5e6)
 
     # ------------------------------------------------------------ the sweep
     base = {"system": {"probe": "A"}, "drive": {"F": F},
