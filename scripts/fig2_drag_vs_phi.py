@@ -34,7 +34,7 @@ from fpd_fv.files import write_json_atomic
 from fpd_fv.fit import divergence_law, fit_rows, format_fit
 from fpd_fv.sweep import (STUDY_PHIS, guessed_ratio, merge_study_csv, only_phis, only_sizes,
                           run_study_sweep, study_arguments, study_out, study_rows,
-                          travel_t_end, viscous_t_min, write_sweep)
+                          travel_t_end, write_sweep)
 
 NAME = "fig2_drag_vs_phi"
 
@@ -51,13 +51,9 @@ RD_PHI_MIN = 0.5
 N_TRAVEL = 3.5
 
 
-def run_length(method, L, phi, travel, t_min, t_max, viscous=True):
+def run_length(method, L, phi, travel, t_min, t_max):
     """t_end for a probe travel of ``travel`` box lengths at the guessed drag
-    (fpd_fv.sweep.DRAG_GUESS, the L = 64 fit); for FPD (``viscous``) at least long
-    enough that the discarded 30 % covers the start of the box's flow
-    (fpd_fv.sweep.viscous_t_min)."""
-    if method == "fpd" and viscous:
-        t_min = max(t_min, viscous_t_min(L))
+    (fpd_fv.sweep.DRAG_GUESS, the L = 64 fit)."""
     return travel_t_end(travel, L, F, guessed_ratio(method, phi), t_min, t_max)
 
 
@@ -94,8 +90,7 @@ def main(argv=None):
                 for seed in range(args.first_seed, args.seeds + 1):
                     tq = t_max if L == 64 else t_max / 2 if quick else t_max
                     points.append({"method": method, "L": L, "phi": phi, "seed": seed,
-                                   "run.t_end": run_length(method, L, phi, travel, t_min, tq,
-                                                           viscous=not quick)})
+                                   "run.t_end": run_length(method, L, phi, travel, t_min, tq)})
     write_sweep(out / "sweep", base, points=points, dims=["method", "L", "phi", "seed"],
                 header=__doc__.split("\n\n")[0])
     rows = run_study_sweep(out / "sweep", args)

@@ -75,30 +75,6 @@ def test_guessed_drag_grows_with_phi_and_stays_finite_beyond_the_guessed_jamming
         assert abs(guessed_ratio(method, 0.5) - (1 - 0.5 / phi_J) ** (-alpha)) < 1e-12
 
 
-def test_fpd_runs_are_long_enough_for_the_box_flow_to_set_up():
-    """The discarded 30 % covers 8 slowest viscous decay times L^2/(4 pi^2) of the box:
-    44 300 tau at L = 256 (the dilute study runs were 17 600-36 900), while L <= 128
-    and the dense runs keep their travel-sized length; RD has no fluid to wait for."""
-    import importlib.util
-    import math
-    from pathlib import Path
-
-    from fpd_fv.sweep import viscous_t_min
-
-    assert viscous_t_min(256) == pytest.approx(8 * 256 ** 2 / (4 * math.pi ** 2) / 0.3,
-                                               abs=50)
-    path = Path(__file__).resolve().parents[1] / "scripts" / "fig2_drag_vs_phi.py"
-    spec = importlib.util.spec_from_file_location("fig2", path)
-    fig2 = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(fig2)
-    t = {(m, L, p): fig2.run_length(m, L, p, 3.5, 3000.0, 1.5e6)
-         for m in ("fpd", "rd") for L in (128, 256) for p in (0.1, 0.3, 0.65)}
-    t_travel = {k: fig2.run_length(*k, 3.5, 3000.0, 1.5e6, viscous=False) for k in t}
-    assert t[("fpd", 256, 0.1)] == viscous_t_min(256) > 2 * t_travel[("fpd", 256, 0.1)]
-    assert t[("fpd", 256, 0.65)] == t_travel[("fpd", 256, 0.65)]
-    assert all(t[k] == t_travel[k] for k in t if k[0] == "rd" or k[1] == 128)
-
-
 def test_numpy_scalars_are_written_as_plain_numbers(tmp_path):
     import numpy as np
 

@@ -12,7 +12,7 @@ from .execute import run_sweep
 from .spec import load_sweep
 
 __all__ = ["study_arguments", "only_sizes", "only_phis", "DRAG_GUESS", "STUDY_PHIS",
-           "guessed_ratio", "viscous_t_min", "VISCOUS_DECAYS",
+           "guessed_ratio",
            "travel_t_end", "study_out", "run_study_sweep",
            "STUDY_COLUMNS", "study_rows", "read_study_csv", "merge_study_csv"]
 
@@ -114,22 +114,6 @@ def travel_t_end(travel, L, F, ratio, t_min=0.0, t_max=math.inf, a_probe=8.96, x
     om, om2 = shape_factors(a_probe, xi)
     V = om2 / om * F / (friction(L, a_probe, xi)[0] * float(ratio))
     return float(min(t_max, max(t_min, round(travel * L / V, digits))))
-
-
-#: slowest viscous decay times of the box, L^2/(4 pi^2 nu), that an FPD run's start
-#: transient lasts: at L = 256, Phi = 0.1 the drag settled after about 13 000 tau = 7.7
-#: of them (docs/results.md, section 2e)
-VISCOUS_DECAYS = 8.0
-
-
-def viscous_t_min(L, transient=0.3, n_decay=VISCOUS_DECAYS, nu=1.0, digits=-2) -> float:
-    """The shortest FPD t_end [tau] whose discarded start (the fraction ``transient``)
-    covers ``n_decay`` slowest viscous decay times of the periodic box,
-    L^2 / (4 pi^2 nu) each (nu = eta_s/rho = 1 in lattice units).  A probe travels a
-    box length in L/V, but the flow of the box is set up on L^2/nu: at L = 256 in the
-    dilute, fast regime the start lasts 2.5 box lengths, more than the 30 % of a
-    3.5 L run.  Only used to size study runs."""
-    return float(round(n_decay * L * L / (4.0 * math.pi ** 2 * nu) / transient, digits))
 
 
 def study_out(args, default_out: str) -> Path:
