@@ -34,7 +34,7 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from .fit import combine_seeds, study_table_rows
+from .fit import _num, combine_seeds, study_table_rows
 
 __all__ = ["size_collapse", "mobility_fit", "COLLAPSE_POINT_COLUMNS", "COLLAPSE_COLUMNS",
            "MOBILITY_COLUMNS"]
@@ -47,11 +47,19 @@ COLLAPSE_COLUMNS = ("method", "phi_nominal", "n_L", "Ls", "mean", "mean_err", "s
                     "max_over_min", "chi2", "dof", "p", "slope_lnL", "slope_lnL_err")
 
 
-def _num(v):
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return math.nan
+def _weighted_line(x, y, sy):
+    """Weighted least-squares line y = a + b x (weights 1/sy^2): b, its error, a, its
+    error, chi^2."""
+    w = 1.0 / np.asarray(sy, dtype=float) ** 2
+    S, Sx, Sy = w.sum(), (w * x).sum(), (w * y).sum()
+    Sxx, Sxy = (w * x * x).sum(), (w * x * y).sum()
+    det = S * Sxx - Sx ** 2
+    if not det > 0:
+        return math.nan, math.nan, math.nan, math.nan, math.nan
+    b = (S * Sxy - Sx * Sy) / det
+    a = (Sxx * Sy - Sx * Sxy) / det
+    chi2 = float(np.sum(w * (y - a - b * x) ** 2))
+    return float(b), math.sqrt(S / det), float(a), math.sqrt(Sxx / det), chi2
 
 
 def _shift(phi, phi0, law):
@@ -121,13 +129,7 @@ def size_collapse(rows: Iterable[Mapping], laws: Mapping[str, tuple[float, float
         mean = float(np.sum(w * r) / np.sum(w))
         chi2 = float(np.sum(((r - mean) / e) ** 2))
         dof = len(r) - 1
-        # weighted slope of ln r against ln L
-        y, sy, x = np.log(r), e / r, np.log(L)
-        wy = 1.0 / sy ** 2
-        xm = np.sum(wy * x) / np.sum(wy)
-        sxx = np.sum(wy * (x - xm) ** 2)
-        slope = float(np.sum(wy * (x - xm) * y) / sxx) if sxx > 0 else math.nan
-        slope_err = float(1.0 / math.sqrt(sxx)) if sxx > 0 else math.nan
+        slope, slope_err, *_ = _weighted_line(np.log(L), np.log(r), e / r)
         summary.append({"method": key[0], "phi_nominal": key[1], "n_L": len(r),
                         "Ls": " ".join(str(int(v)) for v in L), "mean": mean,
                         "mean_err": float(1.0 / math.sqrt(np.sum(w))),
@@ -170,21 +172,14 @@ def mobility_fit(points: Sequence[Mapping]) -> list[dict]:
             continue
         x = np.array([1.0 / p["C_D1"] for p in ps])
         r = np.array([p["ratio_at_nominal"] for p in ps])
-        y = 1.0 / (r / x)  # 1/C_D = x / r
+        y = x / r  # 1/C_D
         sy = y * np.array([p["err_at_nominal"] for p in ps]) / r
-        w = 1.0 / sy ** 2
-        S, Sx, Sy = w.sum(), (w * x).sum(), (w * y).sum()
-        Sxx, Sxy = (w * x * x).sum(), (w * x * y).sum()
-        det = S * Sxx - Sx ** 2
-        slope = (S * Sxy - Sx * Sy) / det
-        icpt = (Sxx * Sy - Sx * Sxy) / det
-        slope_err, icpt_err = math.sqrt(S / det), math.sqrt(Sxx / det)
-        chi2 = float(np.sum(w * (y - icpt - slope * x) ** 2))
+        slope, slope_err, icpt, icpt_err, chi2 = _weighted_line(x, y, sy)
         out.append({"method": key[0], "phi_nominal": key[1], "n_L": len(ps),
                     "Ls": " ".join(str(p["L"]) for p in ps),
                     "ratio_inf": float(1.0 / slope) if slope > 0 else math.nan,
                     "ratio_inf_err": float(slope_err / slope ** 2) if slope > 0 else math.nan,
-                    "m_local": float(icpt), "m_local_err": icpt_err,
+                    "m_local": icpt, "m_local_err": icpt_err,
                     "m_local_sigma": float(icpt / icpt_err), "chi2": chi2,
                     "dof": len(ps) - 2})
     return out

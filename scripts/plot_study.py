@@ -8,8 +8,8 @@ Runs nothing: it reads docs/data/drag_vs_phi.csv (one row per run, merged by the
 seed is stuck and counted in n_stuck), the collapse across L per requested Phi
 (collapse_by_L.csv, its per-size rows in collapse_by_L_points.csv), the fit of the
 probe's mobility against the lone probe's across L (collapse_mobility.csv), and the
-figures drag_vs_phi_all.png, collapse_by_L.png and collapse_mobility.png.  A point with runs that did not travel 2 L
-after the transient is drawn open.  The collapse moves each point to the requested Phi
+figures drag_vs_phi_all.png, collapse_by_L.png and collapse_mobility.png.  A point
+with runs that did not travel 2 L after the transient is drawn open.  The collapse moves each point to the requested Phi
 along the divergence law of fpd_fv.sweep.DRAG_GUESS (the L = 64 fits).
 
 Run:   python scripts/plot_study.py [--data docs/data] [--docs docs/figures]
@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np

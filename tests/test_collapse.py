@@ -82,7 +82,7 @@ def test_mobility_fit_recovers_a_near_field_mobility_and_the_large_box_ratio():
         rows = []
         for L, c in c1.items():
             cd = 1.0 / (m + 1.0 / (c * eta))
-            r = {**row(L, 0.5, ratio=cd / c)}
+            r = row(L, 0.5, ratio=cd / c)
             r["C_D1"] = c
             r["C_D"], r["C_D_err"] = cd, 0.02 * cd
             rows.append(r)

@@ -171,8 +171,9 @@ def seed_means(rows, keys, seed_key="seed") -> list[dict]:
     seed mean) with the seed-to-seed standard error std/sqrt(n) (``C_D_err``,
     ``C_D_ratio_err``) and the combined statistical error sqrt(sum err^2)/n
     (``C_D_err_stat``); dV_over_V likewise (seed mean, seed-to-seed error
-    ``dV_over_V_err``) where every seed has it.  A group with any stuck seed is stuck (no mean: the seeds do
-    not agree that the probe moves); converged only when every seed is.  Returns []
+    ``dV_over_V_err``) where every seed has it.  A group with any stuck seed is stuck
+    (no mean: the seeds do not agree that the probe moves); converged only when every
+    seed is.  Returns []
     when the sweep does not vary ``seed_key``.
     """
     import numpy as np
