@@ -32,7 +32,7 @@ import numpy as np
 
 from fpd_fv.files import write_json_atomic
 from fpd_fv.fit import divergence_law, fit_rows, format_fit
-from fpd_fv.sweep import (STUDY_PHIS, guessed_ratio, merge_study_csv, only_phis, only_sizes,
+from fpd_fv.sweep import (FORCE_COLUMNS, STUDY_PHIS, guessed_ratio, merge_study_csv, only_phis, only_sizes,
                           run_study_sweep, study_arguments, study_out, study_rows,
                           travel_t_end, write_sweep)
 
@@ -99,8 +99,10 @@ def main(argv=None):
     shutil.copyfile(out / "sweep" / "sweep.csv", out / f"{NAME}.csv")
     if args.data is not None:  # the study's table: one row per run, merged
         args.data.mkdir(parents=True, exist_ok=True)
-        n = merge_study_csv(args.data / "drag_vs_phi.csv", study_rows(out / "sweep"))
-        print(f"-> {args.data / 'drag_vs_phi.csv'} ({n} rows)")
+        table = study_rows(out / "sweep")
+        n = merge_study_csv(args.data / "drag_vs_phi.csv", table)
+        merge_study_csv(args.data / "drag_vs_phi_forces.csv", table, FORCE_COLUMNS)
+        print(f"-> {args.data / 'drag_vs_phi.csv'} and drag_vs_phi_forces.csv ({n} rows)")
     shutil.copyfile(out / "sweep" / "sweep.nc", out / f"{NAME}.nc")
     res = fit_rows(rows, by=("method",), phi_min={"rd": RD_PHI_MIN})
     res["by_L"] = fit_rows(rows, by=("method", "L"), phi_min={"rd": RD_PHI_MIN},

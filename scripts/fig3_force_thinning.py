@@ -29,7 +29,7 @@ import sys
 
 import numpy as np
 
-from fpd_fv.sweep import (merge_study_csv, study_rows, only_sizes, run_study_sweep, study_arguments, study_out,
+from fpd_fv.sweep import (FORCE_COLUMNS, merge_study_csv, study_rows, only_sizes, run_study_sweep, study_arguments, study_out,
                           travel_t_end, write_sweep)
 
 NAME = "fig3_force_thinning"
@@ -70,8 +70,10 @@ def main(argv=None):
     shutil.copyfile(out / "sweep" / "sweep.csv", out / f"{NAME}.csv")
     if args.data is not None:  # the study's table: one row per run, merged
         args.data.mkdir(parents=True, exist_ok=True)
-        n = merge_study_csv(args.data / "drag_vs_F.csv", study_rows(out / "sweep"))
-        print(f"-> {args.data / 'drag_vs_F.csv'} ({n} rows)")
+        table = study_rows(out / "sweep")
+        n = merge_study_csv(args.data / "drag_vs_F.csv", table)
+        merge_study_csv(args.data / "drag_vs_F_forces.csv", table, FORCE_COLUMNS)
+        print(f"-> {args.data / 'drag_vs_F.csv'} and drag_vs_F_forces.csv ({n} rows)")
     shutil.copyfile(out / "sweep" / "sweep.nc", out / f"{NAME}.nc")
 
     # ------------------------------------------------------------ figure

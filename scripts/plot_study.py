@@ -9,7 +9,11 @@ seed is stuck and counted in n_stuck), the collapse across L per requested Phi
 (collapse_by_L.csv, its per-size rows in collapse_by_L_points.csv), the fit of the
 probe's mobility against the lone probe's across L (collapse_mobility.csv), and the
 figures drag_vs_phi_all.png, collapse_by_L.png and collapse_mobility.png.  A point
-with runs that did not travel 2 L after the transient is drawn open.  The collapse moves each point to the requested Phi
+with runs that did not travel 2 L after the transient is drawn open.  Where the force
+table drag_vs_phi_forces.csv is there (merged beside the study table by the same
+``--data`` option), its seed means go to drag_vs_phi_forces_seed_means.csv and the
+figure force_decomposition.png: the fluid and solid force on the probe, <|F_x|>/F_eff,
+against Phi per method and L.  The collapse moves each point to the requested Phi
 along the divergence law of fpd_fv.sweep.DRAG_GUESS (the L = 64 fits).
 
 Run:   python scripts/plot_study.py [--data docs/data] [--docs docs/figures]
@@ -55,6 +59,68 @@ def seed_means(rows, F=0.5):
             row[k + "_err"] = None if e is None or not math.isfinite(float(e)) else float(e)
         out.append(row)
     return sorted(out, key=lambda r: (r["method"], r["L"], r["phi"]))
+
+
+#: the force columns averaged over seeds (fpd_fv.sweep.FORCE_COLUMNS)
+FORCE_MEAN_KEYS = ("fluid_force_abs_x_mean", "solid_force_abs_x_mean", "fluid_force_x_mean",
+                   "solid_force_x_mean", "total_force_x_mean")
+FORCE_MEAN_COLUMNS = (("method", "L", "phi", "F", "n_runs")
+                      + sum(((k, k + "_err") for k in FORCE_MEAN_KEYS), ()))
+
+
+def force_means(rows, F=0.5):
+    """One row per (method, L, phi) at drive F of the force table: each force of
+    :data:`FORCE_MEAN_KEYS` as the seed mean with its seed-to-seed standard error (None
+    for one run).  A stuck probe keeps its forces (they are defined without a drag)."""
+    groups = {}
+    for r in rows:
+        if r["F"] is None or not math.isclose(r["F"], F):
+            continue
+        groups.setdefault((r["method"], r["L"], round(r["phi"], 6)), []).append(r)
+    out = []
+    for (method, L, phi), g in sorted(groups.items()):
+        row = {"method": method, "L": int(L), "phi": float(phi), "F": F, "n_runs": len(g)}
+        for k in FORCE_MEAN_KEYS:
+            v = np.array([r[k] for r in g if r.get(k) is not None], dtype=float)
+            v = v[np.isfinite(v)]
+            row[k] = float(v.mean()) if v.size else None
+            row[k + "_err"] = (float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1
+                               else None)
+        out.append(row)
+    return out
+
+
+def force_figure(means, path):
+    """Fluid and solid <|F_x|>/F_eff on the probe against Phi, per method and L (RD has
+    no fluid force)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    marker = {64: "o", 128: "s", 256: "^", 512: "D", 1024: "v"}
+    for (method, L) in sorted({(r["method"], r["L"]) for r in means}):
+        sel = [r for r in means if r["method"] == method and r["L"] == L]
+        parts = (("fluid", "C0", "-"), ("solid", "C1", "--")) if method == "fpd" \
+            else (("solid", "C3", ":"),)
+        for part, col, ls in parts:
+            k = f"{part}_force_abs_x_mean"
+            pts = [r for r in sel if r[k] is not None]
+            if not pts:
+                continue
+            ax.errorbar([r["phi"] for r in pts], [r[k] for r in pts],
+                        [r[k + "_err"] or 0.0 for r in pts], fmt=marker.get(L, "o") + ls,
+                        color=col, ms=5, lw=0.8, capsize=2,
+                        label=f"{method.upper()} {part}, L = {L}")
+    ax.set_xlabel(r"area fraction $\Phi$")
+    ax.set_ylabel(r"$\langle |F_x| \rangle / F_{\rm eff}$ on the probe")
+    ax.set_title("force decomposition, F = 0.5, probe A (seed means)", fontsize=9)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def write_csv(path, rows, columns=COLUMNS):
@@ -163,6 +229,12 @@ def main(argv=None):
     write_csv(args.data / "collapse_by_L.csv", summary, COLLAPSE_COLUMNS)
     mobility = mobility_fit(points)
     write_csv(args.data / "collapse_mobility.csv", mobility, MOBILITY_COLUMNS)
+    forces = args.data / "drag_vs_phi_forces.csv"
+    if forces.is_file():
+        fmeans = force_means(read_study_csv(forces))
+        write_csv(args.data / "drag_vs_phi_forces_seed_means.csv", fmeans,
+                  FORCE_MEAN_COLUMNS)
+        force_figure(fmeans, (args.docs or args.data) / "force_decomposition.png")
     collapse_figure(points, summary, (args.docs or args.data) / "collapse_by_L.png")
     mobility_figure(points, mobility, (args.docs or args.data) / "collapse_mobility.png")
     for s in summary:

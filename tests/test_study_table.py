@@ -126,3 +126,58 @@ def test_plot_study_seed_means_and_figure(tmp_path):
     col = list(csv.DictReader(open(tmp_path / "collapse_by_L.csv")))
     assert [(c["method"], c["Ls"]) for c in col] == [("fpd", "64 128")]
     assert float(col[0]["max_over_min"]) == pytest.approx(1000.0 / 700.0, rel=1e-4)
+
+
+def force_row(seed=1, fluid=-0.3, solid=-0.68, **kw):
+    r = {"method": "fpd", "L": 128, "phi": 0.6509, "seed": seed, "F": 0.5,
+         "fluid_force_x_mean": fluid, "fluid_force_abs_x_mean": abs(fluid),
+         "fluid_force_abs_mean": abs(fluid) + 0.02, "solid_force_x_mean": solid,
+         "solid_force_abs_x_mean": abs(solid), "solid_force_abs_mean": abs(solid) + 0.01,
+         "total_force_x_mean": fluid + solid, "total_force_abs_x_mean": abs(fluid + solid),
+         "total_force_abs_mean": abs(fluid + solid), "steady_drift": 0.1}
+    r.update(kw)
+    return r
+
+
+def test_force_table_has_its_columns_and_refuses_a_table_of_other_columns(tmp_path):
+    from fpd_fv.sweep import FORCE_COLUMNS
+
+    p = tmp_path / "drag_vs_phi_forces.csv"
+    # a study row carries the force keys too: the force table keeps only its columns
+    merge_study_csv(p, [{**row(), **force_row()}], FORCE_COLUMNS)
+    assert p.read_text().splitlines()[0] == ",".join(FORCE_COLUMNS)
+    back = read_study_csv(p)[0]
+    assert back["solid_force_abs_x_mean"] == 0.68 and back["seed"] == 1
+    with pytest.raises(ValueError, match="columns"):
+        merge_study_csv(p, [row()])  # the study columns into the force table
+    assert read_study_csv(p)[0] == back  # nothing written
+
+
+def test_plot_study_force_means_and_figure(tmp_path):
+    """scripts/plot_study.py with a force table beside the study table: seed means of
+    the forces with the seed-to-seed error, and the force figure."""
+    import csv
+    import math
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from fpd_fv.sweep import FORCE_COLUMNS
+
+    merge_study_csv(tmp_path / "drag_vs_phi.csv", [row(L=128, seed=1), row(L=128, seed=2)])
+    merge_study_csv(tmp_path / "drag_vs_phi_forces.csv",
+                    [force_row(seed=1, fluid=-0.25, solid=-0.73),
+                     force_row(seed=2, fluid=-0.35, solid=-0.63),
+                     force_row(phi=0.3, fluid=-0.9, solid=-0.08)], FORCE_COLUMNS)
+    script = Path(__file__).resolve().parents[1] / "scripts" / "plot_study.py"
+    out = subprocess.run([sys.executable, str(script), "--data", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "force_decomposition.png").stat().st_size > 10000
+    means = list(csv.DictReader(open(tmp_path / "drag_vs_phi_forces_seed_means.csv")))
+    assert [(m["phi"], m["n_runs"]) for m in means] == [("0.3", "1"), ("0.6509", "2")]
+    two = means[1]
+    assert float(two["fluid_force_abs_x_mean"]) == pytest.approx(0.30)
+    assert float(two["fluid_force_abs_x_mean_err"]) == pytest.approx(0.05)
+    assert float(two["solid_force_x_mean"]) == pytest.approx(-0.68)
+    assert means[0]["solid_force_abs_x_mean_err"] == ""

@@ -188,6 +188,30 @@ def test_rerun_skips_every_point(reference):
                      for n in NAMES}
 
 
+def test_study_rows_carry_the_force_decomposition(reference, tmp_path):
+    """study_rows gives each finished point's force decomposition (FORCE_COLUMNS) from
+    its summary, and the force table written from them keeps exactly those columns."""
+    from fpd_fv.sweep import FORCE_COLUMNS, merge_study_csv, read_study_csv, study_rows
+
+    root, _, _ = reference
+    rows = study_rows(root)
+    s = summaries(root)
+    assert len(rows) == 4
+    for r in rows:
+        match = [v for v in s.values() if v["C_D"] == r["C_D"]]
+        assert len(match) == 1
+        for c in FORCE_COLUMNS[5:]:
+            assert r[c] == match[0][c] and r[c] is not None
+        # the steady momentum balance: fluid + solid = total
+        assert r["fluid_force_x_mean"] + r["solid_force_x_mean"] == pytest.approx(
+            r["total_force_x_mean"], abs=1e-12)
+    a = [r for r in rows if r["F"] == 0.2][:1]
+    merge_study_csv(tmp_path / "f.csv", a, FORCE_COLUMNS)
+    back = read_study_csv(tmp_path / "f.csv")[0]
+    assert list(back) == list(FORCE_COLUMNS)
+    assert back["fluid_force_abs_mean"] == a[0]["fluid_force_abs_mean"]
+
+
 def _wait_for(pred, proc, timeout=60.0):
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:

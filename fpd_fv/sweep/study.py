@@ -14,7 +14,8 @@ from .spec import load_sweep
 __all__ = ["study_arguments", "only_sizes", "only_phis", "DRAG_GUESS", "STUDY_PHIS",
            "guessed_ratio",
            "travel_t_end", "study_out", "run_study_sweep",
-           "STUDY_COLUMNS", "study_rows", "read_study_csv", "merge_study_csv"]
+           "STUDY_COLUMNS", "FORCE_COLUMNS", "study_rows", "read_study_csv",
+           "merge_study_csv"]
 
 
 #: the divergence law (Phi_J, alpha) per method used only to size study runs: the seed-mean
@@ -140,12 +141,23 @@ STUDY_COLUMNS = ("method", "L", "phi", "seed", "N", "F", "C_D", "C_D_err", "C_D1
 #: the columns that name a run in a study table (a rerun replaces its row; the
 #: realised phi is a function of L and the requested phi)
 STUDY_KEY = ("method", "L", "phi", "seed", "F")
+#: the columns of the study's force tables (docs/data/drag_vs_phi_forces.csv,
+#: drag_vs_F_forces.csv), one row per run of the table of the same name without
+#: ``_forces``: the run's key, the force decomposition on the probe over the averaging
+#: window divided by F_eff (fluid, solid and total = fluid + solid: <F_x>, <|F_x|>,
+#: <|F|>; docs/physics.md 5.8) and the relative change of the drag between the window's
+#: halves (``steady_drift``)
+FORCE_COLUMNS = STUDY_KEY + tuple(f"{part}_force_{what}"
+                                  for part in ("fluid", "solid", "total")
+                                  for what in ("x_mean", "abs_x_mean", "abs_mean")
+                                  ) + ("steady_drift",)
 
 
 def study_rows(sweep_dir) -> list[dict]:
-    """One :data:`STUDY_COLUMNS` row per finished force-driven point of the sweep in
-    ``sweep_dir``, from each point's summary.json and case.toml (points at prescribed
-    velocity belong to the flow curve, scripts/flow_curve.py)."""
+    """One row per finished force-driven point of the sweep in ``sweep_dir``, from each
+    point's summary.json and case.toml (points at prescribed velocity belong to the
+    flow curve, scripts/flow_curve.py): the :data:`STUDY_COLUMNS` and the
+    :data:`FORCE_COLUMNS` (a summary without a force key gives None)."""
     import json
 
     from ..config import load_case
@@ -170,7 +182,8 @@ def study_rows(sweep_dir) -> list[dict]:
             "stuck": bool(s.get("stuck")), "converged": bool(s.get("converged")),
             "dV_over_V": s.get("dV_over_V"), "t_end": float(s["t_end"]),
             "steps": int(s["steps"]), "dt_max": float(case.run.dt_max),
-            "wall_s": float(s["wall_seconds"])})
+            "wall_s": float(s["wall_seconds"]),
+            **{c: s.get(c) for c in FORCE_COLUMNS if c not in STUDY_KEY}})
     return rows
 
 
@@ -207,10 +220,12 @@ def read_study_csv(path) -> list[dict]:
         return [{c: _parse(c, row.get(c, "")) for c in r.fieldnames} for row in r]
 
 
-def merge_study_csv(path, rows) -> int:
-    """Merge ``rows`` (:func:`study_rows`) into the study table at ``path``: a row of the
-    same run (:data:`STUDY_KEY`) is replaced, others are kept; sorted by method, L, F,
-    phi, seed; written atomically.  Returns the number of rows in the table."""
+def merge_study_csv(path, rows, columns=STUDY_COLUMNS) -> int:
+    """Merge ``rows`` (:func:`study_rows`) into the study table at ``path`` with the
+    given ``columns`` (:data:`STUDY_COLUMNS`, or :data:`FORCE_COLUMNS` for the force
+    table): a row of the same run (:data:`STUDY_KEY`) is replaced, others are kept;
+    sorted by method, L, F, phi, seed; written atomically.  Returns the number of rows
+    in the table."""
     from ..files import write_text_atomic
 
     path = Path(path)
@@ -223,7 +238,10 @@ def merge_study_csv(path, rows) -> int:
     merged.update({key(r): r for r in rows})
     out = sorted(merged.values(), key=lambda r: (r["method"], r["L"], r["F"], r["phi"],
                                                  r["seed"]))
-    lines = [",".join(STUDY_COLUMNS)]
-    lines += [",".join(_cell(r.get(c)) for c in STUDY_COLUMNS) for r in out]
+    if old and set(old[0]) != set(columns):
+        raise ValueError(f"{path}: its columns are not the ones given "
+                         f"({', '.join(columns[:6])}, ...)")
+    lines = [",".join(columns)]
+    lines += [",".join(_cell(r.get(c)) for c in columns) for r in out]
     write_text_atomic(path, "\n".join(lines) + "\n")
     return len(out)
