@@ -1,16 +1,20 @@
 """Probe-frame maps of finished study runs as small committed netCDF files: the mean
 flow around the probe, its deviation, the host density and G_p (docs/physics.md
-§5.3-5.5), and a figure of the mean flow per run.
+§5.3-5.5), with the probe-velocity trace of the run; a figure of the mean flow (FPD)
+and of the density and G_p per run, and optionally one figure of the traces.
 
 Runs nothing new: every run of a study sweep (scripts/fig2_drag_vs_phi.py) already
 accumulates these maps in its means.nc; this script analyses the chosen finished
 points (``fpd_fv.analysis.analyze``, the same as ``python -m fpd_fv analyze``) and
 keeps the maps only, float32 and compressed, with the analysis' CF attributes and
-scalars (C_D, V_mean, window, samples), one file per run:
-``DATA/maps/{method}_L{L}_phi{phi:.3f}_seed{seed}.nc``.
+scalars (C_D, V_mean, tau_p, window, samples), one file per run:
+``DATA/maps/{method}_L{L}_phi{phi:.3f}_seed{seed}.nc``.  The trace is the analysis'
+``V_series`` (the probe's x velocity over equal intervals of the whole run, over its
+steady mean) against ``t_series``.
 
-Run:   python scripts/study_maps.py SWEEP_DIR [--L 256] [--phi 0.3 0.65]
+Run:   python scripts/study_maps.py SWEEP_DIR [SWEEP_DIR ...] [--L 256] [--phi 0.3 0.65]
                                    [--methods fpd] [--data docs/data] [--docs docs/figures]
+                                   [--traces NAME]
 """
 from __future__ import annotations
 
@@ -23,6 +27,8 @@ from pathlib import Path
 import numpy as np
 
 MAP_VARIABLES = ("flow_u", "flow_v", "flow_dv", "relative_density", "G_p", "dissipation")
+#: the probe's velocity (force drive) or drive-force (velocity drive) series
+TRACE_VARIABLES = ("V_series", "F_series")
 #: significant digits kept (netCDF quantization; the maps' own statistical errors are
 #: far larger than 1e-4 relative)
 SIGNIFICANT_DIGITS = 4
@@ -51,12 +57,12 @@ def finished_points(sweep_dir: Path, Ls=None, phis=None, methods=None):
 
 
 def keep_maps(analysis_nc: Path, dest: Path) -> None:
-    """Write the map variables (and the global attributes) of an analysis.nc as a
-    compressed float32 netCDF at ``dest``."""
+    """Write the map and trace variables (and the global attributes) of an analysis.nc
+    as a compressed float32 netCDF at ``dest``."""
     import xarray as xr
 
     with xr.open_dataset(analysis_nc) as ds:
-        keep = [v for v in MAP_VARIABLES if v in ds]
+        keep = [v for v in MAP_VARIABLES + TRACE_VARIABLES if v in ds]
         out = ds[keep].astype("float32").load()
         out.attrs = dict(ds.attrs)
     out.attrs["comment"] = (out.attrs.get("comment", "") + "; maps of the run's "
@@ -109,9 +115,100 @@ def flow_figure(nc: Path, png: Path, extent=8.0, label: str = "") -> None:
     plt.close(fig)
 
 
+def _coarsen(x, y, q, k):
+    """Block means of k x k bins (both are densities, so block means keep them)."""
+    if k <= 1:
+        return x, y, q
+    ny, nx = (q.shape[0] // k) * k, (q.shape[1] // k) * k
+    q = q[:ny, :nx].reshape(ny // k, k, nx // k, k).mean(axis=(1, 3))
+    return (x[:nx].reshape(-1, k).mean(axis=1), y[:ny].reshape(-1, k).mean(axis=1), q)
+
+
+def density_figure(nc: Path, png: Path, extent=8.0, label: str = "", bin_a=0.25) -> None:
+    """Host density around the probe (relative to the mean) and G_p (the stress the
+    hosts share with the probe, physics.md 5.5), within +-extent a_p, on bins of about
+    ``bin_a`` a_p (block means of the analysis' bins); x along the drive, y up."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import xarray as xr
+
+    with xr.open_dataset(nc) as ds:
+        a = float(ds.attrs["a_probe"])
+        x = ds["x_bin"].values / a
+        y = ds["y_bin"].values / a
+        rho, gp = ds["relative_density"].values, ds["G_p"].values
+        title = (f"{label or ds.attrs.get('title', '')}: C_D = {float(ds.attrs['C_D']):.4g}"
+                 f" ± {float(ds.attrs['C_D_err']):.2g}, {int(ds.attrs['map_samples'])} "
+                 "samples")
+    k = max(1, int(round(bin_a / abs(x[1] - x[0])))) if len(x) > 1 else 1
+    sx, sy = np.abs(x) <= extent, np.abs(y) <= extent
+    xs, ys = x[sx], y[sy]
+    _, _, rho = _coarsen(xs, ys, rho[np.ix_(sy, sx)], k)
+    x, y, gp = _coarsen(xs, ys, gp[np.ix_(sy, sx)], k)
+    fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.6))
+    # the colour scale of the density stops at its 99.5th percentile: a few bins of the
+    # contact ring hold far more than the rest
+    im = axes[0].pcolormesh(x, y, rho, shading="auto", cmap="viridis", vmin=0.0,
+                            vmax=float(np.nanpercentile(rho, 99.5)) or None)
+    fig.colorbar(im, ax=axes[0], label=r"$\rho(\mathbf{r}) / \bar\rho$ (clipped at the "
+                 "99.5th percentile)")
+    axes[0].set_title("host density, probe frame", fontsize=10)
+    lim = np.nanmax(np.abs(gp)) or 1.0
+    im = axes[1].pcolormesh(x, y, gp, shading="auto", cmap="RdBu_r", vmin=-lim, vmax=lim)
+    fig.colorbar(im, ax=axes[1], label=r"$G_p$ (per unit area)")
+    axes[1].set_title(r"$G_p$: stress shared with the probe", fontsize=10)
+    for ax in axes:
+        ax.add_patch(plt.Circle((0, 0), 1.0, fill=False, ls="--", color="k"))
+        ax.set_aspect("equal")
+        ax.set_xlabel(r"$x / a_p$  (drive along +x)")
+        ax.set_ylabel(r"$y / a_p$")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+
+
+def trace_figure(ncs, png: Path, span=200.0) -> None:
+    """The probe velocity V_px / V_mean against t / tau_p over the first ``span`` tau_p
+    of each run's steady window, one panel per run (a stuck run: V_px against t)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import xarray as xr
+
+    ncs = list(ncs)
+    fig, axes = plt.subplots(len(ncs), 1, figsize=(8, 1.7 * len(ncs) + 0.6),
+                             squeeze=False, sharex=True)
+    for ax, nc in zip(axes[:, 0], ncs):
+        with xr.open_dataset(nc) as ds:
+            if "V_series" not in ds:
+                ax.text(0.02, 0.5, f"{nc.name}: no velocity series", transform=ax.transAxes)
+                continue
+            t = ds["t_series"].values
+            V = ds["V_series"].values
+            t0 = float(ds.attrs["t_average_start"])
+            tau = float(ds.attrs.get("tau_p") or 1.0)
+            stuck = bool(ds.attrs.get("stuck"))
+            dv = float(ds.attrs.get("dV_over_V", math.nan))
+        s = (t - t0) / tau
+        w = (s >= 0) & (s <= span)
+        ax.plot(s[w], V[w], lw=0.6, color="C3" if nc.name.startswith("rd") else "C0")
+        ax.axhline(0.0 if stuck else 1.0, color="k", lw=0.4)
+        ax.set_ylabel(r"$V_{px}/\bar V_p$", fontsize=8)
+        ax.set_title(f"{nc.stem}: δV/V̄ = {dv:.3g}", fontsize=8, loc="left")
+    axes[-1, 0].set_xlabel(r"$(t - t_{\rm window}) / \tau_p$,  $\tau_p = a_p / \bar V_p$")
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("sweep", type=Path, help="a study sweep directory (.../sweep)")
+    ap.add_argument("sweep", type=Path, nargs="+",
+                    help="study sweep directories (.../sweep)")
     ap.add_argument("--L", type=int, nargs="+", default=None)
     ap.add_argument("--phi", type=float, nargs="+", default=None,
                     help="requested area fractions")
@@ -119,14 +216,19 @@ def main(argv=None):
     ap.add_argument("--data", type=Path, default=Path("docs/data"),
                     help="the maps go to DATA/maps/ (default docs/data)")
     ap.add_argument("--docs", type=Path, default=None,
-                    help="folder of the mean-flow figures (default: DATA/maps)")
+                    help="folder of the figures (default: DATA/maps)")
+    ap.add_argument("--traces", default=None, metavar="NAME",
+                    help="also draw the velocity traces of these runs as DOCS/NAME.png")
     args = ap.parse_args(argv)
     from fpd_fv.analysis import analyze
 
-    pts = finished_points(args.sweep, args.L, args.phi, args.methods)
+    pts = [p for sd in args.sweep
+           for p in finished_points(sd, args.L, args.phi, args.methods)]
     if not pts:
         print("no finished point matches")
         return 1
+    figs = args.docs or args.data / "maps"
+    kept = []
     for path, v in pts:
         name = (f"{v['method']}_L{int(v['L'])}_phi{float(v['phi']):.3f}_"
                 f"seed{int(v.get('seed', 1))}")
@@ -137,12 +239,16 @@ def main(argv=None):
             analyze(work, figures=False)
             dest = args.data / "maps" / f"{name}.nc"
             keep_maps(work / "output" / "analysis.nc", dest)
+        label = (f"{v['method'].upper()}, L = {int(v['L'])}, Phi = {float(v['phi']):g} "
+                 f"(requested), seed {int(v.get('seed', 1))}")
         if v["method"] == "fpd":
-            label = (f"FPD, L = {int(v['L'])}, Phi = {float(v['phi']):g} (requested), "
-                     f"seed {int(v.get('seed', 1))}")
-            flow_figure(dest, (args.docs or args.data / "maps") / f"mean_flow_{name}.png",
-                        label=label)
+            flow_figure(dest, figs / f"mean_flow_{name}.png", label=label)
+        density_figure(dest, figs / f"density_{name}.png", label=label)
+        kept.append(dest)
         print(f"-> {dest} ({dest.stat().st_size / 1e3:.0f} kB)")
+    if args.traces:
+        trace_figure(kept, figs / f"{args.traces}.png")
+        print(f"-> {figs / args.traces}.png")
     return 0
 
 

@@ -1,5 +1,6 @@
-"""scripts/study_maps.py: the maps of a run's analysis kept as a small netCDF (float32,
-4 significant digits, the analysis' attributes), and the mean-flow figure."""
+"""scripts/study_maps.py: the maps and the velocity trace of a run's analysis kept as a
+small netCDF (float32, 4 significant digits, the analysis' attributes), and the
+figures drawn from it."""
 import importlib.util
 from pathlib import Path
 
@@ -25,10 +26,12 @@ def _analysis(path, n=32):
          "flow_dv": (("y_rel", "x_rel"), 0.3 + 0.0 * X),
          "relative_density": (("y_bin", "x_bin"), 1.0 + 0.01 * X),
          "G_p": (("y_bin", "x_bin"), np.exp(-r2 / 50.0)),
-         "V_series": (("t_series",), np.ones(5))},
-        coords={"x_rel": c, "y_rel": c, "x_bin": c, "y_bin": c},
+         "V_series": (("t_series",), 1.0 + 0.3 * np.sin(np.arange(400) / 7.0))},
+        coords={"x_rel": c, "y_rel": c, "x_bin": c, "y_bin": c,
+                "t_series": 2.5 * np.arange(400) + 1.25},
         attrs={"Conventions": "CF-1.11", "title": "fpd_fv analysis (fpd, L=32)",
-               "a_probe": 4.0, "C_D": 30.0, "C_D_err": 1.5, "t_average_start": 100.0})
+               "a_probe": 4.0, "C_D": 30.0, "C_D_err": 1.5, "t_average_start": 100.0,
+               "tau_p": 4.0, "map_samples": 120, "dV_over_V": 0.21, "stuck": 0})
     ds["flow_u"].attrs = {"long_name": "<u> / V_p", "units": "1"}
     ds.to_netcdf(path)
     return ds
@@ -40,7 +43,11 @@ def test_keep_maps_keeps_the_maps_to_four_digits_and_the_attributes(tmp_path):
     dest = tmp_path / "maps" / "fpd_L32.nc"
     mod.keep_maps(tmp_path / "analysis.nc", dest)
     with xr.open_dataset(dest) as ds:
-        assert set(ds.data_vars) == {"flow_u", "flow_v", "flow_dv", "relative_density", "G_p"}
+        assert set(ds.data_vars) == {"flow_u", "flow_v", "flow_dv", "relative_density", "G_p",
+                                     "V_series"}
+        assert ds["V_series"].dtype == np.float32
+        assert np.allclose(ds["V_series"], src["V_series"], rtol=1e-3)
+        assert np.array_equal(ds["t_series"], src["t_series"])  # coordinates untouched
         assert ds["flow_u"].dtype == np.float32
         assert ds["flow_u"].attrs["long_name"] == "<u> / V_p"
         assert ds.attrs["C_D"] == 30.0 and "study_maps" in ds.attrs["comment"]
@@ -58,3 +65,14 @@ def test_flow_figure_draws(tmp_path):
     mod.keep_maps(tmp_path / "analysis.nc", tmp_path / "m.nc")
     mod.flow_figure(tmp_path / "m.nc", tmp_path / "f.png", extent=3.0)
     assert (tmp_path / "f.png").stat().st_size > 10000
+
+
+def test_density_and_trace_figures_draw(tmp_path):
+    mod = _script()
+    _analysis(tmp_path / "analysis.nc")
+    mod.keep_maps(tmp_path / "analysis.nc", tmp_path / "fpd_a.nc")
+    mod.density_figure(tmp_path / "fpd_a.nc", tmp_path / "d.png", extent=3.0)
+    assert (tmp_path / "d.png").stat().st_size > 10000
+    mod.keep_maps(tmp_path / "analysis.nc", tmp_path / "rd_b.nc")
+    mod.trace_figure([tmp_path / "fpd_a.nc", tmp_path / "rd_b.nc"], tmp_path / "t.png")
+    assert (tmp_path / "t.png").stat().st_size > 10000
