@@ -44,7 +44,7 @@ import numpy as np
 from .errors import EXIT_FAILED, EXIT_OK, EXIT_USAGE, error
 
 __all__ = ["divergence_law", "GroupFit", "SharedFit", "fit_free", "fit_shared",
-           "points_from_rows", "fit_rows", "fit_main", "MODEL"]
+           "points_from_rows", "fit_rows", "fit_main", "yield_bracket", "MODEL"]
 
 MODEL = "C_D/C_D1 = ((phi_J - phi)/phi_J)^(-alpha)"
 
@@ -257,6 +257,24 @@ def combine_seeds(rows: Sequence[Mapping], seed_key: str = "seed") -> list[dict]
         c["name"] = "seed mean"
         out.append(c)
     return out
+
+
+def yield_bracket(rows, F_key: str = "F", stuck_key: str = "stuck"):
+    """The yield force bracket of a force scan at fixed Phi (physics.md 5.10):
+    (F_stuck, F_moving), F_stuck the largest F at which every run (seed) is stuck and
+    F_moving the smallest F above it at which every run moves; F_moving is the smallest
+    all-moving F where no F is stuck.  None where there is no such F.  A scan in which
+    the probe moves below the largest stuck F (a creeping packing, physics.md 5.10) is
+    bracketed above the arrest: the bracket is never inverted."""
+    by_F = {}
+    for r in rows:
+        st = r[stuck_key]
+        st = str(st).strip().lower() in ("true", "1") if not isinstance(st, bool) else st
+        by_F.setdefault(float(r[F_key]), []).append(bool(st))
+    stuck = [F for F, st in by_F.items() if all(st)]
+    low = max(stuck) if stuck else None
+    moving = [F for F, st in by_F.items() if not any(st) and (low is None or F > low)]
+    return low, (min(moving) if moving else None)
 
 
 #: the per-run columns of a study table (docs/data/drag_vs_phi.csv): measured, so they do

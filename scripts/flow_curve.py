@@ -36,6 +36,7 @@ import sys
 
 import numpy as np
 
+from fpd_fv.fit import yield_bracket
 from fpd_fv.sweep import only_sizes, run_study_sweep, study_arguments, study_out, write_sweep
 
 NAME = "flow_curve"
@@ -91,17 +92,6 @@ def herschel_bulkley(V, F, err):
     return {"F_y": float(p[0]), "F_y_err": float(e[0]), "K": float(p[1]),
             "K_err": float(e[1]), "n": float(p[2]), "n_err": float(e[2]),
             "chi2_dof": chi2 / dof, "points": int(len(V))}
-
-
-def bracket(force_rows):
-    """(largest F at which every seed is stuck, smallest F at which every seed moves)
-    of the force-mode runs (None where there is none)."""
-    by_F = {}
-    for r in force_rows:
-        by_F.setdefault(r["F"], []).append(bool(r["stuck"]))
-    stuck = [F for F, st in by_F.items() if all(st)]
-    moving = [F for F, st in by_F.items() if not any(st)]
-    return (max(stuck) if stuck else None), (min(moving) if moving else None)
 
 
 def seed_means(rows, x, y, err):
@@ -211,7 +201,7 @@ def main(argv=None):
             curves[key] = v
             fits[key] = {"herschel_bulkley": herschel_bulkley(
                 [r["x"] for r in v], [r["y"] for r in v], [r["err"] for r in v]),
-                "force_bracket": bracket(f),
+                "force_bracket": yield_bracket(f),
                 "velocity_curve": v,
                 "force_points": compare(seed_means([r for r in f if not r["stuck"]], "F",
                                                    "V_mean", "V_err"), v)}

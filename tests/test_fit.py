@@ -205,3 +205,23 @@ def test_fit_command_reads_a_study_table(tmp_path):
     np.testing.assert_allclose(g["ratio_err"], 0.05 * r[1:], rtol=1e-9)
     assert g["converged"] == [False] * (len(PHI) - 1)
     assert res["free"]["fpd"]["phi_J"] == pytest.approx(0.72, abs=1e-6)
+
+
+def test_yield_bracket_of_a_force_scan():
+    from fpd_fv.fit import yield_bracket
+
+    def scan(*pairs):
+        return [{"F": F, "stuck": st} for F, st in pairs]
+
+    # arrested below, flowing above; a point with one stuck seed in three is neither
+    rows = scan((0.01, True), (0.05, True), (0.1, True), (0.1, False), (0.2, False),
+                (0.5, False))
+    assert yield_bracket(rows) == (0.05, 0.2)
+    # the committed FPD L = 64 scan: creep at 0.02-0.1, arrest at 0.2, flow from 0.5:
+    # bracketed above the arrest, never inverted
+    rows = scan((0.02, "false"), (0.05, "false"), (0.1, "false"), (0.2, "true"),
+                (0.5, "false"), (1.0, "false"))
+    assert yield_bracket(rows) == (0.2, 0.5)
+    assert yield_bracket(scan((0.02, False), (1.0, False))) == (None, 0.02)
+    assert yield_bracket(scan((0.02, True), (1.0, True))) == (1.0, None)
+    assert yield_bracket([]) == (None, None)
