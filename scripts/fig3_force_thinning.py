@@ -4,7 +4,11 @@ force F at Phi = 0.65, for FPD and RD, marking the points where the probe is stu
 What it shows (docs/physics.md §5.10, §6.5): near jamming the probe does not move for small F
 and moves above a yield force; above it C_D falls steeply with F.  The velocity
 fluctuations delta V_p / V_p are large near the yield force; FPD's are smoother than
-RD's.  Phi = 0.65, probe A, F from 0.01 to 10; L = 64 (and 256 in the full mode).
+RD's.  Phi = 0.65, probe A, F from 0.01 to 10; L = 64 (and 128, 256 in the full mode;
+--L, --methods and --seeds pick a part).  Several seeds are drawn as seed means (a
+point with a stuck seed is stuck, the rule of `fpd_fv fit`), and the yield bracket of
+each method and size (fpd_fv.fit.yield_bracket: the largest F at which every seed is
+stuck, the smallest F above it at which every seed moves) goes to RESULTS/yield.json.
 Each run lasts until the probe has travelled about N_TRAVEL box lengths at a
 guessed drag (capped); a probe that travels less than stuck_travel a_p, or whose
 mean velocity is not measurably positive, is reported stuck (no C_D).
@@ -18,7 +22,8 @@ Run:   python scripts/fig3_force_thinning.py --quick   (L = 64, 6 forces x 2 met
                                                         estimated, FPD at L = 256
                                                         dominates)
 Times: docs/results.md (2-core machine, two dask workers, Numba warm-up included).
-Writes RESULTS/fig3_force_thinning.{csv,nc,png}; the sweep in RESULTS/sweep/
+Writes RESULTS/fig3_force_thinning.{csv,nc,png}, RESULTS/yield.json; the sweep in
+RESULTS/sweep/
 (RESULTS: --out, default results/fig3_force_thinning[-quick]).
 """
 from __future__ import annotations
@@ -29,6 +34,8 @@ import sys
 
 import numpy as np
 
+from fpd_fv.files import write_json_atomic
+from fpd_fv.fit import combine_seeds, yield_bracket
 from fpd_fv.sweep import (FORCE_COLUMNS, merge_study_csv, study_rows, only_sizes, run_study_sweep, study_arguments, study_out,
                           travel_t_end, write_sweep)
 
@@ -38,7 +45,7 @@ NAME = "fig3_force_thinning"
 PHI = 0.65
 F_FULL = [0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0]
 F_QUICK = [0.01, 0.1, 0.3, 1.0, 3.0, 10.0]
-L_FULL, L_QUICK = [64, 256], [64]
+L_FULL, L_QUICK = [64, 128, 256], [64]
 #: guessed C_D / C_D^(1) at Phi = 0.65 and F = 0.5, only to size the runs
 RATIO_GUESS = {"fpd": 36.0, "rd": 3.0}
 
@@ -51,7 +58,14 @@ def run_length(method, L, F, travel, t_min, t_max):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     study_arguments(ap, f"results/{NAME}", sizes=True)
+    ap.add_argument("--seeds", type=int, default=1, help="random starts per point")
+    ap.add_argument("--first-seed", type=int, default=1, metavar="K",
+                    help="run only seeds K..SEEDS")
+    ap.add_argument("--methods", nargs="+", choices=("fpd", "rd"), default=["fpd", "rd"],
+                    help="run only these methods")
     args = ap.parse_args(argv)
+    if not 1 <= args.first_seed <= args.seeds:
+        ap.error(f"--first-seed {args.first_seed}: must lie in 1..--seeds ({args.seeds})")
     out = study_out(args, f"results/{NAME}")
     quick = args.quick
     Fs, Ls = (F_QUICK, L_QUICK) if quick else (F_FULL, L_FULL)
@@ -61,10 +75,11 @@ def main(argv=None):
     # ------------------------------------------------------------ the sweep
     base = {"system": {"phi": PHI, "probe": "A"},
             "output": {"particles_every": 0.0, "fields_every": 0.0}}
-    points = [{"method": m, "L": L, "F": F, "run.t_end": run_length(m, L, F, travel,
-                                                                   t_min, t_max)}
-              for m in ("fpd", "rd") for L in Ls for F in Fs]
-    write_sweep(out / "sweep", base, points=points, dims=["method", "L", "F"],
+    points = [{"method": m, "L": L, "F": F, "seed": seed,
+               "run.t_end": run_length(m, L, F, travel, t_min, t_max)}
+              for m in args.methods for L in Ls for F in Fs
+              for seed in range(args.first_seed, args.seeds + 1)]
+    write_sweep(out / "sweep", base, points=points, dims=["method", "L", "F", "seed"],
                 header=__doc__.split("\n\n")[0])
     rows = run_study_sweep(out / "sweep", args)
     shutil.copyfile(out / "sweep" / "sweep.csv", out / f"{NAME}.csv")
@@ -75,6 +90,13 @@ def main(argv=None):
         merge_study_csv(args.data / "drag_vs_F_forces.csv", table, FORCE_COLUMNS)
         print(f"-> {args.data / 'drag_vs_F.csv'} and drag_vs_F_forces.csv ({n} rows)")
     shutil.copyfile(out / "sweep" / "sweep.nc", out / f"{NAME}.nc")
+    fin = [r for r in rows if r["status"] == "finished"]
+    brackets = {f"{m}_L{L}": dict(zip(("F_stuck", "F_moving"), yield_bracket(
+        [r for r in fin if r["method"] == m and r["L"] == L])))
+        for m in args.methods for L in Ls}
+    write_json_atomic(out / "yield.json", brackets)
+    # seed means for the figure (a point with a stuck seed is stuck)
+    rows = combine_seeds(fin)
 
     # ------------------------------------------------------------ figure
     import matplotlib
@@ -83,11 +105,11 @@ def main(argv=None):
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(8, 3.5))
     color = {"fpd": "C0", "rd": "C3"}
-    ls = {64: "-", 256: "--"}
-    for m in ("fpd", "rd"):
+    ls = {64: "-", 128: ":", 256: "--"}
+    for m in args.methods:
         for L in Ls:
-            sel = sorted((r for r in rows if r["method"] == m and r["L"] == L
-                          and r["status"] == "finished"), key=lambda r: r["F"])
+            sel = sorted((r for r in rows if r["method"] == m and r["L"] == L),
+                         key=lambda r: r["F"])
             mv = [r for r in sel if not r["stuck"]]
             st = [r for r in sel if r["stuck"]]
             lab = f"{m.upper()} L = {L}"
@@ -117,7 +139,9 @@ def main(argv=None):
         args.docs.mkdir(parents=True, exist_ok=True)
         fig.savefig(args.docs / f"{NAME}{'-quick' if quick else ''}.png", dpi=70)
     print((out / "sweep" / "sweep.md").read_text(), end="")
-    print(f"-> {out / NAME}.{{csv,nc,png}}")
+    for k, b in brackets.items():
+        print(f"yield bracket {k}: stuck at F <= {b['F_stuck']}, moving from {b['F_moving']}")
+    print(f"-> {out / NAME}.{{csv,nc,png}}, {out / 'yield.json'}")
     return 0
 
 
