@@ -157,7 +157,6 @@ def test_plot_study_force_means_and_figure(tmp_path):
     """scripts/plot_study.py with a force table beside the study table: seed means of
     the forces with the seed-to-seed error, and the force figure."""
     import csv
-    import math
     import subprocess
     import sys
     from pathlib import Path

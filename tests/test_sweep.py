@@ -3,7 +3,6 @@ round trip, a four-point sweep on a two-worker LocalCluster that completes, a re
 that skips every point, a sweep interrupted mid-way (SIGINT) and restarted, a worker
 killed mid-point, a failing point that does not stop the others, collect's dataset."""
 import json
-import math
 import os
 import signal
 import subprocess
