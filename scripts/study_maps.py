@@ -10,7 +10,9 @@ keeps the maps only, float32 and compressed, with the analysis' CF attributes an
 scalars (C_D, V_mean, tau_p, window, samples), one file per run:
 ``DATA/maps/{method}_L{L}_phi{phi:.3f}_seed{seed}.nc``.  The trace is the analysis'
 ``V_series`` (the probe's x velocity over equal intervals of the whole run, over its
-steady mean) against ``t_series``.
+steady mean) against ``t_series``.  Every call also rewrites DATA/maps/maps_summary.csv
+from all the files kept there: per run, its scalars and the host density and G_p in
+the contact shell (SHELL, in probe radii) in front of, beside and behind the probe.
 
 Run:   python scripts/study_maps.py SWEEP_DIR [SWEEP_DIR ...] [--L 256] [--phi 0.3 0.65]
                                    [--methods fpd] [--data docs/data] [--docs docs/figures]
@@ -29,6 +31,13 @@ import numpy as np
 MAP_VARIABLES = ("flow_u", "flow_v", "flow_dv", "relative_density", "G_p", "dissipation")
 #: the probe's velocity (force drive) or drive-force (velocity drive) series
 TRACE_VARIABLES = ("V_series", "F_series")
+#: the contact shell of the summary, r / a_p: hosts touching the probe have their
+#: centres at r = a_p + a_host (1.8-2.2 a_p for the two species)
+SHELL = (1.6, 2.4)
+#: the scalars of the summary (the analysis' attributes)
+SUMMARY_SCALARS = ("C_D", "C_D_err", "C_D_ratio", "dV_over_V", "tau_p", "probe_travel_over_L",
+                   "spectrum_peak_f_tau_p", "fluid_force_abs_x_mean",
+                   "solid_force_abs_x_mean", "map_samples")
 #: significant digits kept (netCDF quantization; the maps' own statistical errors are
 #: far larger than 1e-4 relative)
 SIGNIFICANT_DIGITS = 4
@@ -205,6 +214,52 @@ def trace_figure(ncs, png: Path, span=200.0) -> None:
     plt.close(fig)
 
 
+def shell_summary(nc: Path) -> dict:
+    """The run's scalars and, in the contact shell SHELL around the probe, the mean
+    relative host density and the summed G_p (its integral over the bins, i.e. times
+    the bin area) in front (x > a_p/2), beside (|x| < a_p/2) and behind (x < -a_p/2)."""
+    import xarray as xr
+
+    with xr.open_dataset(nc) as ds:
+        a = float(ds.attrs["a_probe"])
+        out = {"file": nc.name}
+        out.update({k: float(ds.attrs[k]) if k in ds.attrs else None
+                    for k in SUMMARY_SCALARS})
+        x = ds["x_bin"].values / a
+        y = ds["y_bin"].values / a
+        area = abs(ds["x_bin"].values[1] - ds["x_bin"].values[0]) * abs(
+            ds["y_bin"].values[1] - ds["y_bin"].values[0])
+        X, Y = np.meshgrid(x, y)
+        shell = (np.hypot(X, Y) > SHELL[0]) & (np.hypot(X, Y) < SHELL[1])
+        rho, gp = ds["relative_density"].values, ds["G_p"].values
+        for side, sel in (("front", X > 0.5), ("side", np.abs(X) <= 0.5),
+                          ("back", X < -0.5)):
+            m = shell & sel
+            out[f"density_{side}"] = float(np.nanmean(rho[m]))
+            out[f"G_p_{side}"] = float(np.nansum(gp[m]) * area)
+    return out
+
+
+SUMMARY_COLUMNS = (("file",) + SUMMARY_SCALARS
+                   + tuple(f"density_{s}" for s in ("front", "side", "back"))
+                   + tuple(f"G_p_{s}" for s in ("front", "side", "back")))
+
+
+def write_summary(maps_dir: Path) -> Path:
+    """maps_summary.csv of every kept map file in ``maps_dir`` (:func:`shell_summary`)."""
+    import csv
+
+    rows = [shell_summary(f) for f in sorted(maps_dir.glob("*.nc"))]
+    dest = maps_dir / "maps_summary.csv"
+    with open(dest, "w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if r[k] is None else f"{r[k]:.6g}" if isinstance(r[k], float)
+                            else r[k]) for k in SUMMARY_COLUMNS})
+    return dest
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("sweep", type=Path, nargs="+",
@@ -249,6 +304,7 @@ def main(argv=None):
     if args.traces:
         trace_figure(kept, figs / f"{args.traces}.png")
         print(f"-> {figs / args.traces}.png")
+    print(f"-> {write_summary(args.data / 'maps')}")
     return 0
 
 

@@ -76,3 +76,19 @@ def test_density_and_trace_figures_draw(tmp_path):
     mod.keep_maps(tmp_path / "analysis.nc", tmp_path / "rd_b.nc")
     mod.trace_figure([tmp_path / "fpd_a.nc", tmp_path / "rd_b.nc"], tmp_path / "t.png")
     assert (tmp_path / "t.png").stat().st_size > 10000
+
+
+def test_shell_summary_reads_fore_aft_contrast(tmp_path):
+    mod = _script()
+    _analysis(tmp_path / "analysis.nc")
+    (tmp_path / "maps").mkdir()
+    mod.keep_maps(tmp_path / "analysis.nc", tmp_path / "maps" / "fpd_a.nc")
+    s = mod.shell_summary(tmp_path / "maps" / "fpd_a.nc")
+    # relative_density = 1 + 0.01 x (x in lattice units, a_p = 4): the shell
+    # 1.6-2.4 a_p holds x of about +-8 in front and behind, 0 beside
+    assert s["density_front"] > s["density_side"] > s["density_back"]
+    assert abs(s["density_side"] - 1.0) < 0.005
+    assert abs((s["density_front"] - 1.0) + (s["density_back"] - 1.0)) < 1e-3  # symmetric
+    assert s["C_D"] == 30.0 and s["dV_over_V"] == 0.21 and s["C_D_ratio"] is None
+    dest = mod.write_summary(tmp_path / "maps")
+    assert dest.read_text().splitlines()[0].split(",") == list(mod.SUMMARY_COLUMNS)
