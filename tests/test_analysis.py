@@ -277,6 +277,12 @@ def test_analyze_pipeline(tmp_path, method, capsys):
         np.testing.assert_allclose(
             ds["G_u"].sum(("x_bin", "y_bin")).values[lags] * b * b, 5.0, rtol=1e-5)
         assert ("flow_u" in ds) == (method == "fpd")
+        # the probe covers 2.3 L: four half-box windows, the first one slowed by the
+        # start ramp, the others at the steady drag
+        cw = ds["C_D_travel"].values
+        assert len(cw) == 4 and np.allclose(ds["travel_window"], [0.25, 0.75, 1.25, 1.75])
+        np.testing.assert_allclose(cw[1:], a["C_D"], rtol=0.02)
+        assert cw[0] > cw[1:].max()
     if figs:
         for name in ("velocity", "spectrum", "density", "G_p", "G_u", "flow",
                      "dissipation", "force_chains"):
@@ -328,3 +334,29 @@ def test_analyze_without_a_run_is_a_usage_error(tmp_path, capsys):
 
     assert main(["analyze", str(tmp_path)]) == 2
     assert "no probe.nc" in capsys.readouterr().err
+
+
+def test_travel_windows_give_the_drag_of_each_stretch_of_travel():
+    """A probe that covers its first 1.5 L at velocity 1e-3 and then moves at 2e-3 (a
+    transient of 1.5 box lengths) gives C_D = F_eff / V in every half-L window exactly,
+    whatever the record spacing; backward jitter does not add windows."""
+    import numpy as np
+
+    from fpd_fv.analysis.drag import travel_windows
+
+    L, F_eff = 64.0, 0.5
+    t1 = 1.5 * L / 1e-3
+    t = np.sort(np.concatenate([np.linspace(0.0, 3.0e5, 977), [t1]]))
+    x = np.where(t < t1, 1e-3 * t, 1.5 * L + 2e-3 * (t - t1)) + 7.0
+    s0, s1, w0, w1, cd = travel_windows(t, x, F_eff, L, width=0.5)
+    n = int((x[-1] - x[0]) / L / 0.5)
+    assert len(cd) == n and np.allclose(s1 - s0, 0.5) and s0[0] == 0.0
+    assert np.allclose(cd[:3], F_eff / 1e-3, rtol=1e-9)
+    assert np.allclose(cd[3:], F_eff / 2e-3, rtol=1e-9)
+    assert np.allclose(w1[:-1], w0[1:]) and w0[0] == t[0]
+    # jitter backwards and forwards by a tenth of a window: same windows, same drag
+    xj = x + 0.05 * L * np.sin(np.arange(len(t)) * 2.0)
+    _, _, _, _, cdj = travel_windows(t, xj, F_eff, L, width=0.5)
+    assert len(cdj) in (n - 1, n)
+    assert np.allclose(cdj[4:-1], F_eff / 2e-3, rtol=0.3)
+    assert travel_windows(t[:3], x[:3], F_eff, L)[4].size == 0

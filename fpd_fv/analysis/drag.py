@@ -39,6 +39,7 @@ import numpy as np
 from .stats import integrated_time, mser, uniform_velocity
 
 __all__ = ["DragResult", "ForceResult", "steady_drag", "steady_force", "probe_forces",
+           "travel_windows",
            "probe_summary", "impulse", "STUCK_TRAVEL",
            "STUCK_SE", "CONVERGED_TRAVEL", "TRANSIENT", "FORCE_KEYS"]
 
@@ -177,6 +178,33 @@ def steady_drag(t, x, F_eff, a_probe=1.0, L=None, transient=TRANSIENT,
     return DragResult(C, C_err, float(V), V_err, w.rms, w.tau, 0.5 * w.tau * w.h,
                       w.n_independent, w.reliable, w.t0, w.t1, travel, converged,
                       w.drift, w.h, stuck, w.rule, w.t_mser, w.at_limit)
+
+
+def travel_windows(t, x, F_eff, L, width=0.5):
+    """C_D over consecutive windows of ``width`` box lengths of probe travel, from the
+    start of the run: a diagnostic of the start transient (physics.md 5.10), which
+    lasts a number of box lengths of travel rather than a fraction of the run.
+
+    A window ends when the unwrapped x first reaches its end (linear between records),
+    so its mean velocity is exactly ``width * L`` over its duration and its C_D is
+    F_eff times the duration over ``width * L``.  Returns (travel_start, travel_end) in
+    box lengths, (t_start, t_end) and C_D, one entry per complete window (empty arrays
+    when the probe travelled less than one window)."""
+    t = np.asarray(t, dtype=np.float64)
+    d = (np.asarray(x, dtype=np.float64) - float(x[0])) / float(L)
+    reach = np.maximum.accumulate(d)  # first arrival at a travel is where this rises
+    n = int(np.floor(reach[-1] / width + 1e-12)) if len(d) else 0
+    edges = width * np.arange(n + 1)
+    te = np.empty(n + 1)
+    for k, e in enumerate(edges):
+        i = int(np.searchsorted(reach, e, side="left"))
+        if i == 0:
+            te[k] = t[0]
+        else:  # d crosses e between records i-1 and i (reach[i-1] < e <= d[i])
+            f = (e - d[i - 1]) / (d[i] - d[i - 1]) if d[i] != d[i - 1] else 1.0
+            te[k] = t[i - 1] + min(max(f, 0.0), 1.0) * (t[i] - t[i - 1])
+    dur = np.diff(te)
+    return edges[:-1], edges[1:], te[:-1], te[1:], F_eff * dur / (width * float(L))
 
 
 @dataclass

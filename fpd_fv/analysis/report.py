@@ -28,7 +28,7 @@ import xarray as xr
 
 from .. import __version__
 from ..files import write_json_atomic
-from .drag import STUCK_TRAVEL, TRANSIENT, impulse, probe_summary
+from .drag import STUCK_TRAVEL, TRANSIENT, impulse, probe_summary, travel_windows
 from .io import open_run
 from .maps import (density_maps, displacement_correlation, dissipation_summary,
                    flow_maps, gp_maps)
@@ -39,6 +39,8 @@ __all__ = ["analyze", "main", "DEFAULT_LAGS"]
 #: probe travel dl_p / a_p of the displacement correlations (the study's values)
 DEFAULT_LAGS = (0.625, 15.6)
 MAX_SERIES = 1 << 16
+#: width of the travel windows of C_D_travel, in box lengths
+TRAVEL_WINDOW = 0.5
 LAT = "lattice units (spacing l = 1, time tau = rho l^2/eta_s)"
 
 
@@ -139,6 +141,22 @@ def _analyze(run, lags, transient, figures):
                        "tau_p (integrates over f tau_p to the variance)"})
         k = int(np.argmax(S[1:]) + 1) if len(S) > 1 else 0
         res["spectrum_peak_f_tau_p"] = float(f[k] * tau_p)
+
+    # C_D over windows of half a box length of travel: the start transient at a glance
+    if moving and not held:
+        s0, s1, w0, w1, cw = travel_windows(t, x, F_eff, L, TRAVEL_WINDOW)
+        if len(cw):
+            coords["travel_window"] = ("travel_window", 0.5 * (s0 + s1), {
+                "long_name": "probe travel at the window's middle", "units": "1",
+                "comment": f"in box lengths L from the start of the run; windows of "
+                           f"{TRAVEL_WINDOW:g} L"})
+            data["C_D_travel"] = (("travel_window",), cw, {
+                "long_name": "C_D over the window", "units": "1",
+                "comment": "F_eff times the time the probe took to travel the window, "
+                           "over its length: a transient shows as a trend"})
+            data["t_travel_window_start"] = (("travel_window",), w0, {
+                "long_name": "time the window starts", "units": "1",
+                "lattice_units": "tau"})
 
     # probe-frame maps
     N = int(run.attrs.get("N", run.summary.get("N", 1)))
