@@ -8,7 +8,7 @@ accumulates these maps in its means.nc; this script analyses the chosen finished
 points (``fpd_fv.analysis.analyze``, the same as ``python -m fpd_fv analyze``) and
 keeps the maps only, float32 and compressed, with the analysis' CF attributes and
 scalars (C_D, V_mean, tau_p, window, samples), one file per run:
-``DATA/maps/{method}_L{L}_phi{phi:.3f}_seed{seed}.nc``.  The trace is the analysis'
+``DATA/maps/{method}_L{L}_phi{phi:.3f}_F{F}_seed{seed}.nc`` (fpd_fv.analysis.archive).  The trace is the analysis'
 ``V_series`` (the probe's x velocity over equal intervals of the whole run, over its
 steady mean) against ``t_series``.  Every call also rewrites DATA/maps/maps_summary.csv
 from all the files kept there: per run, its scalars and the host density and G_p in
@@ -28,20 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-MAP_VARIABLES = ("flow_u", "flow_v", "flow_dv", "relative_density", "G_p", "dissipation")
-#: the probe's velocity (force drive) or drive-force (velocity drive) series
-TRACE_VARIABLES = ("V_series", "F_series")
-#: the contact shell of the summary, r / a_p: hosts touching the probe have their
-#: centres at r = a_p + a_host (1.8-2.2 a_p for the two species)
-SHELL = (1.6, 2.4)
-#: the scalars of the summary (the analysis' attributes)
-SUMMARY_SCALARS = ("C_D", "C_D_err", "C_D_ratio", "dV_over_V", "tau_p", "probe_travel_over_L",
-                   "spectrum_peak_f_tau_p", "fluid_force_abs_x_mean",
-                   "solid_force_abs_x_mean", "map_samples")
-#: significant digits kept (netCDF quantization; the maps' own statistical errors are
-#: far larger than 1e-4 relative)
-SIGNIFICANT_DIGITS = 4
-
+from fpd_fv.analysis.archive import archive_name, keep_maps, write_summary
 
 def finished_points(sweep_dir: Path, Ls=None, phis=None, methods=None):
     """(point directory, case parameters) of the finished points of a sweep that match
@@ -63,26 +50,6 @@ def finished_points(sweep_dir: Path, Ls=None, phis=None, methods=None):
             continue
         out.append((p.dir(sweep_dir), v))
     return out
-
-
-def keep_maps(analysis_nc: Path, dest: Path) -> None:
-    """Write the map and trace variables (and the global attributes) of an analysis.nc
-    as a compressed float32 netCDF at ``dest``."""
-    import xarray as xr
-
-    with xr.open_dataset(analysis_nc) as ds:
-        keep = [v for v in MAP_VARIABLES + TRACE_VARIABLES if v in ds]
-        out = ds[keep].astype("float32").load()
-        out.attrs = dict(ds.attrs)
-    out.attrs["comment"] = (out.attrs.get("comment", "") + "; maps of the run's "
-                            "analysis (fpd_fv analyze), kept by scripts/study_maps.py, "
-                            f"{SIGNIFICANT_DIGITS} significant digits").lstrip("; ")
-    enc = {v: {"zlib": True, "complevel": 5, "dtype": "float32",
-               "significant_digits": SIGNIFICANT_DIGITS} for v in keep}
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dest.with_suffix(".nc.tmp")
-    out.to_netcdf(tmp, encoding=enc)
-    tmp.replace(dest)
 
 
 def flow_figure(nc: Path, png: Path, extent=8.0, label: str = "") -> None:
@@ -214,52 +181,6 @@ def trace_figure(ncs, png: Path, span=200.0) -> None:
     plt.close(fig)
 
 
-def shell_summary(nc: Path) -> dict:
-    """The run's scalars and, in the contact shell SHELL around the probe, the mean
-    relative host density and the summed G_p (its integral over the bins, i.e. times
-    the bin area) in front (x > a_p/2), beside (|x| < a_p/2) and behind (x < -a_p/2)."""
-    import xarray as xr
-
-    with xr.open_dataset(nc) as ds:
-        a = float(ds.attrs["a_probe"])
-        out = {"file": nc.name}
-        out.update({k: float(ds.attrs[k]) if k in ds.attrs else None
-                    for k in SUMMARY_SCALARS})
-        x = ds["x_bin"].values / a
-        y = ds["y_bin"].values / a
-        area = abs(ds["x_bin"].values[1] - ds["x_bin"].values[0]) * abs(
-            ds["y_bin"].values[1] - ds["y_bin"].values[0])
-        X, Y = np.meshgrid(x, y)
-        shell = (np.hypot(X, Y) > SHELL[0]) & (np.hypot(X, Y) < SHELL[1])
-        rho, gp = ds["relative_density"].values, ds["G_p"].values
-        for side, sel in (("front", X > 0.5), ("side", np.abs(X) <= 0.5),
-                          ("back", X < -0.5)):
-            m = shell & sel
-            out[f"density_{side}"] = float(np.nanmean(rho[m]))
-            out[f"G_p_{side}"] = float(np.nansum(gp[m]) * area)
-    return out
-
-
-SUMMARY_COLUMNS = (("file",) + SUMMARY_SCALARS
-                   + tuple(f"density_{s}" for s in ("front", "side", "back"))
-                   + tuple(f"G_p_{s}" for s in ("front", "side", "back")))
-
-
-def write_summary(maps_dir: Path) -> Path:
-    """maps_summary.csv of every kept map file in ``maps_dir`` (:func:`shell_summary`)."""
-    import csv
-
-    rows = [shell_summary(f) for f in sorted(maps_dir.glob("*.nc"))]
-    dest = maps_dir / "maps_summary.csv"
-    with open(dest, "w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if r[k] is None else f"{r[k]:.6g}" if isinstance(r[k], float)
-                            else r[k]) for k in SUMMARY_COLUMNS})
-    return dest
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("sweep", type=Path, nargs="+",
@@ -276,6 +197,7 @@ def main(argv=None):
                     help="also draw the velocity traces of these runs as DOCS/NAME.png")
     args = ap.parse_args(argv)
     from fpd_fv.analysis import analyze
+    from fpd_fv.config import load_case
 
     pts = [p for sd in args.sweep
            for p in finished_points(sd, args.L, args.phi, args.methods)]
@@ -284,9 +206,10 @@ def main(argv=None):
         return 1
     figs = args.docs or args.data / "maps"
     kept = []
-    for path, v in pts:
-        name = (f"{v['method']}_L{int(v['L'])}_phi{float(v['phi']):.3f}_"
-                f"seed{int(v.get('seed', 1))}")
+    for path, _ in pts:
+        case = load_case(path)
+        name = archive_name(case.method, case.system.L, case.system.phi, case.drive.F,
+                            case.system.seed)
         with tempfile.TemporaryDirectory() as tmp:
             # analyse a copy: the run's own folder stays as the sweep left it
             work = Path(tmp) / "run"
@@ -294,9 +217,9 @@ def main(argv=None):
             analyze(work, figures=False)
             dest = args.data / "maps" / f"{name}.nc"
             keep_maps(work / "output" / "analysis.nc", dest)
-        label = (f"{v['method'].upper()}, L = {int(v['L'])}, Phi = {float(v['phi']):g} "
-                 f"(requested), seed {int(v.get('seed', 1))}")
-        if v["method"] == "fpd":
+        label = (f"{case.method.upper()}, L = {case.system.L}, Phi = {case.system.phi:g} "
+                 f"(requested), F = {case.drive.F:g}, seed {case.system.seed}")
+        if case.method == "fpd":
             flow_figure(dest, figs / f"mean_flow_{name}.png", label=label)
         density_figure(dest, figs / f"density_{name}.png", label=label)
         kept.append(dest)

@@ -1,11 +1,13 @@
-"""scripts/study_maps.py: the maps and the velocity trace of a run's analysis kept as a
-small netCDF (float32, 4 significant digits, the analysis' attributes), and the
-figures drawn from it."""
+"""fpd_fv.analysis.archive and scripts/study_maps.py: the maps and the velocity trace
+of a run's analysis kept as a small netCDF (float32, 4 significant digits, the
+analysis' attributes), and the figures drawn from it."""
 import importlib.util
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
+
+from fpd_fv.analysis import archive
 
 
 def _script():
@@ -38,10 +40,9 @@ def _analysis(path, n=32):
 
 
 def test_keep_maps_keeps_the_maps_to_four_digits_and_the_attributes(tmp_path):
-    mod = _script()
     src = _analysis(tmp_path / "analysis.nc")
     dest = tmp_path / "maps" / "fpd_L32.nc"
-    mod.keep_maps(tmp_path / "analysis.nc", dest)
+    archive.keep_maps(tmp_path / "analysis.nc", dest)
     with xr.open_dataset(dest) as ds:
         assert set(ds.data_vars) == {"flow_u", "flow_v", "flow_dv", "relative_density", "G_p",
                                      "V_series"}
@@ -50,7 +51,7 @@ def test_keep_maps_keeps_the_maps_to_four_digits_and_the_attributes(tmp_path):
         assert np.array_equal(ds["t_series"], src["t_series"])  # coordinates untouched
         assert ds["flow_u"].dtype == np.float32
         assert ds["flow_u"].attrs["long_name"] == "<u> / V_p"
-        assert ds.attrs["C_D"] == 30.0 and "study_maps" in ds.attrs["comment"]
+        assert ds.attrs["C_D"] == 30.0 and "archive" in ds.attrs["comment"]
         for v in ("flow_u", "flow_v", "G_p", "relative_density"):
             a, b = ds[v].values, src[v].values
             scale = np.abs(b).max()
@@ -62,7 +63,7 @@ def test_keep_maps_keeps_the_maps_to_four_digits_and_the_attributes(tmp_path):
 def test_flow_figure_draws(tmp_path):
     mod = _script()
     _analysis(tmp_path / "analysis.nc")
-    mod.keep_maps(tmp_path / "analysis.nc", tmp_path / "m.nc")
+    archive.keep_maps(tmp_path / "analysis.nc", tmp_path / "m.nc")
     mod.flow_figure(tmp_path / "m.nc", tmp_path / "f.png", extent=3.0)
     assert (tmp_path / "f.png").stat().st_size > 10000
 
@@ -70,25 +71,29 @@ def test_flow_figure_draws(tmp_path):
 def test_density_and_trace_figures_draw(tmp_path):
     mod = _script()
     _analysis(tmp_path / "analysis.nc")
-    mod.keep_maps(tmp_path / "analysis.nc", tmp_path / "fpd_a.nc")
+    archive.keep_maps(tmp_path / "analysis.nc", tmp_path / "fpd_a.nc")
     mod.density_figure(tmp_path / "fpd_a.nc", tmp_path / "d.png", extent=3.0)
     assert (tmp_path / "d.png").stat().st_size > 10000
-    mod.keep_maps(tmp_path / "analysis.nc", tmp_path / "rd_b.nc")
+    archive.keep_maps(tmp_path / "analysis.nc", tmp_path / "rd_b.nc")
     mod.trace_figure([tmp_path / "fpd_a.nc", tmp_path / "rd_b.nc"], tmp_path / "t.png")
     assert (tmp_path / "t.png").stat().st_size > 10000
 
 
 def test_shell_summary_reads_fore_aft_contrast(tmp_path):
-    mod = _script()
     _analysis(tmp_path / "analysis.nc")
     (tmp_path / "maps").mkdir()
-    mod.keep_maps(tmp_path / "analysis.nc", tmp_path / "maps" / "fpd_a.nc")
-    s = mod.shell_summary(tmp_path / "maps" / "fpd_a.nc")
+    archive.keep_maps(tmp_path / "analysis.nc", tmp_path / "maps" / "fpd_a.nc")
+    s = archive.shell_summary(tmp_path / "maps" / "fpd_a.nc")
     # relative_density = 1 + 0.01 x (x in lattice units, a_p = 4): the shell
     # 1.6-2.4 a_p holds x of about +-8 in front and behind, 0 beside
     assert s["density_front"] > s["density_side"] > s["density_back"]
     assert abs(s["density_side"] - 1.0) < 0.005
     assert abs((s["density_front"] - 1.0) + (s["density_back"] - 1.0)) < 1e-3  # symmetric
     assert s["C_D"] == 30.0 and s["dV_over_V"] == 0.21 and s["C_D_ratio"] is None
-    dest = mod.write_summary(tmp_path / "maps")
-    assert dest.read_text().splitlines()[0].split(",") == list(mod.SUMMARY_COLUMNS)
+    dest = archive.write_summary(tmp_path / "maps")
+    assert dest.read_text().splitlines()[0].split(",") == list(archive.SUMMARY_COLUMNS)
+
+
+def test_archive_name_carries_every_parameter_of_the_run():
+    assert archive.archive_name("fpd", 256, 0.65, 1.5, 2) == "fpd_L256_phi0.650_F1.5_seed2"
+    assert archive.archive_name("rd", 128, 0.6999, 0.5, 1) == "rd_L128_phi0.700_F0.5_seed1"

@@ -1,0 +1,108 @@
+"""Small committed archives of a run's analysis: the probe-frame maps, G_u and the
+velocity trace of ``analysis.nc`` as compressed float32 netCDF (4 significant digits,
+the analysis' CF attributes and scalars), and a table of what they hold.
+
+Used by scripts/study_maps.py (maps of finished study runs) and scripts/fig4_maps.py
+(``--data``): one file per run, named by :func:`archive_name`, under ``docs/data/maps/``
+with ``maps_summary.csv`` beside them (:func:`write_summary`).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["MAP_VARIABLES", "TRACE_VARIABLES", "SIGNIFICANT_DIGITS", "SHELL",
+           "SUMMARY_COLUMNS", "archive_name", "keep_maps", "shell_summary",
+           "write_summary"]
+
+MAP_VARIABLES = ("flow_u", "flow_v", "flow_dv", "relative_density", "G_p", "G_u",
+                 "dissipation")
+#: the probe's velocity (force drive) or drive-force (velocity drive) series
+TRACE_VARIABLES = ("V_series", "F_series")
+#: significant digits kept (netCDF quantization; the maps' own statistical errors are
+#: far larger than 1e-4 relative)
+SIGNIFICANT_DIGITS = 4
+#: the contact shell of the summary, r / a_p: hosts touching the probe have their
+#: centres at r = a_p + a_host (1.8-2.2 a_p for the two species)
+SHELL = (1.6, 2.4)
+#: the scalars of the summary (the analysis' attributes)
+SUMMARY_SCALARS = ("C_D", "C_D_err", "C_D_ratio", "dV_over_V", "tau_p", "probe_travel_over_L",
+                   "spectrum_peak_f_tau_p", "fluid_force_abs_x_mean",
+                   "solid_force_abs_x_mean", "map_samples")
+
+
+def archive_name(method: str, L: int, phi: float, F: float, seed: int) -> str:
+    """``{method}_L{L}_phi{phi:.3f}_F{F:g}_seed{seed}`` (phi: the requested fraction)."""
+    return f"{method}_L{int(L)}_phi{float(phi):.3f}_F{float(F):g}_seed{int(seed)}"
+
+
+def keep_maps(analysis_nc, dest) -> None:
+    """Write the map and trace variables (and the global attributes) of an analysis.nc
+    as a compressed float32 netCDF at ``dest``."""
+    import xarray as xr
+
+    with xr.open_dataset(analysis_nc) as ds:
+        keep = [v for v in MAP_VARIABLES + TRACE_VARIABLES if v in ds]
+        out = ds[keep].astype("float32").load()
+        out.attrs = dict(ds.attrs)
+    out.attrs["comment"] = (out.attrs.get("comment", "") + "; maps of the run's "
+                            "analysis (fpd_fv analyze), kept by fpd_fv.analysis.archive, "
+                            f"{SIGNIFICANT_DIGITS} significant digits").lstrip("; ")
+    enc = {v: {"zlib": True, "complevel": 5, "dtype": "float32",
+               "significant_digits": SIGNIFICANT_DIGITS} for v in keep}
+    dest = Path(dest)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dest.with_suffix(".nc.tmp")
+    out.to_netcdf(tmp, encoding=enc)
+    tmp.replace(dest)
+
+
+def shell_summary(nc: Path) -> dict:
+    """The run's scalars and, in the contact shell SHELL around the probe, the mean
+    relative host density and the summed G_p (its integral over the bins, i.e. times
+    the bin area) in front (x > a_p/2), beside (|x| < a_p/2) and behind (x < -a_p/2)."""
+    import xarray as xr
+
+    nc = Path(nc)
+    with xr.open_dataset(nc) as ds:
+        a = float(ds.attrs["a_probe"])
+        out = {"file": nc.name}
+        out.update({k: float(ds.attrs[k]) if k in ds.attrs else None
+                    for k in SUMMARY_SCALARS})
+        x = ds["x_bin"].values / a
+        y = ds["y_bin"].values / a
+        area = abs(ds["x_bin"].values[1] - ds["x_bin"].values[0]) * abs(
+            ds["y_bin"].values[1] - ds["y_bin"].values[0])
+        X, Y = np.meshgrid(x, y)
+        shell = (np.hypot(X, Y) > SHELL[0]) & (np.hypot(X, Y) < SHELL[1])
+        rho, gp = ds["relative_density"].values, ds["G_p"].values
+        for side, sel in (("front", X > 0.5), ("side", np.abs(X) <= 0.5),
+                          ("back", X < -0.5)):
+            m = shell & sel
+            out[f"density_{side}"] = float(np.nanmean(rho[m]))
+            out[f"G_p_{side}"] = float(np.nansum(gp[m]) * area)
+    return out
+
+
+SUMMARY_COLUMNS = (("file",) + SUMMARY_SCALARS
+                   + tuple(f"density_{s}" for s in ("front", "side", "back"))
+                   + tuple(f"G_p_{s}" for s in ("front", "side", "back")))
+
+
+def write_summary(maps_dir) -> Path:
+    """maps_summary.csv of every kept map file in ``maps_dir`` (:func:`shell_summary`)."""
+    import csv
+
+    maps_dir = Path(maps_dir)
+    rows = [shell_summary(f) for f in sorted(maps_dir.glob("*.nc"))]
+    dest = maps_dir / "maps_summary.csv"
+    with open(dest, "w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if r[k] is None else f"{r[k]:.6g}" if isinstance(r[k], float)
+                            else r[k]) for k in SUMMARY_COLUMNS})
+    return dest
+
+
