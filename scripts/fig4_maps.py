@@ -4,60 +4,98 @@ G_u at two lags (probe travel 0.625 and 15.6 a_p; docs/physics.md §5.6).
 
 What it shows (docs/physics.md §6.5): FPD keeps the host density around the probe nearly
 fore-aft symmetric (back flow), RD leaves a void behind the probe; the correlations
-show how far the probe's push reaches.  Probe A, F = 0.5 (quick mode: F = 2, so that
-the probe moves within a short run); L = 128 (quick: 64).  The maps are the run's
-probe-frame accumulators (means.nc) and trajectories (particles.nc), analysed by
-``fpd_fv.analysis.analyze``.
+show how far the probe's push reaches.  Probe A; full mode: L = 128 and 256, F = 0.5,
+1 and 1.5 (--L, --F and --methods pick a part); quick mode: L = 64, F = 2, so that the
+probe moves within a short run.  The maps are the run's probe-frame accumulators
+(means.nc) and trajectories (particles.nc), analysed by ``fpd_fv.analysis.analyze``.
+Runs are sized for TRAVEL box lengths at the drag of fpd_fv.sweep.DRAG_GUESS
+(capped at T_MAX); trajectories are written every 1/40 and FPD fields every 1/4 of
+the guessed tau_p = a_p / V_p, enough for the G_u lags and for snapshots at chosen
+instants, without gigabytes of output.
 
 Units: lattice units (spacing 1, rho = eta_s = 1); distances in the maps in a_p.
 
 Run:   python scripts/fig4_maps.py --quick   (L = 64, t = 3000: 16 s measured)
-       python scripts/fig4_maps.py           (L = 128, probe travel ~5 L: ~1 core-day
-                                              estimated for FPD, minutes for RD)
+       python scripts/fig4_maps.py --L 128 --F 0.5   (one size and force)
+       python scripts/fig4_maps.py           (L = 128 and 256, three forces: FPD at
+                                              L = 256, F = 0.5 alone is about 3.5
+                                              core-hours, estimated; RD minutes)
 Times: docs/results.md (2-core machine, two dask workers, Numba warm-up included).
-Writes RESULTS/fig4_maps_{fpd,rd}.nc (the analyses, CF), RESULTS/fig4_maps.csv (the
-scalars) and RESULTS/fig4_maps.png; the runs in RESULTS/sweep/ (RESULTS: --out,
-default results/fig4_maps[-quick]).
+Writes RESULTS/fig4_maps_{method}_L{L}_F{F}.nc (the analyses, CF), RESULTS/fig4_maps.csv
+(the scalars) and RESULTS/fig4_maps.png; with --data DIR the maps, G_u and the
+velocity trace of each run also as a small archive in DIR/maps/
+(fpd_fv.analysis.archive); the runs in RESULTS/sweep/ (RESULTS: --out, default
+results/fig4_maps[-quick]).
 """
 from __future__ import annotations
 
 import argparse
 import csv
+import math
 import shutil
 import sys
 
 import numpy as np
 
-from fpd_fv.sweep import load_sweep, run_study_sweep, study_arguments, study_out, write_sweep, travel_t_end
+from fpd_fv.sweep import (guessed_ratio, load_sweep, only_sizes, run_study_sweep,
+                          study_arguments, study_out, travel_t_end, write_sweep)
 
 NAME = "fig4_maps"
 
 # ---------------------------------------------------------------- parameters
 PHI = 0.65
 LAGS = (0.625, 15.6)
-QUICK = {"L": 64, "F": 2.0, "t_end": {"fpd": 3000.0, "rd": 3000.0}}
-#: full: ~5 box lengths of travel at a guessed C_D/C_D1 = 36 (FPD), 3 (RD)
-FULL = {"L": 128, "F": 0.5}
+QUICK = {"L": [64], "F": [2.0], "t_end": 3000.0}
+FULL = {"L": [128, 256], "F": [0.5, 1.0, 1.5]}
+#: box lengths of travel at the guessed drag (force thinning ignored: larger F travel
+#: further), and the cap of a run
+TRAVEL, T_MAX = 5.0, 1.5e6
+A_PROBE = 8.96
 
 
 def full_t_end(method, L, F):
-    return travel_t_end(5, L, F, {"fpd": 36.0, "rd": 3.0}[method], digits=-3)
+    return travel_t_end(TRAVEL, L, F, guessed_ratio(method, PHI), t_max=T_MAX, digits=-3)
+
+
+def output_every(method, L, F, t_end):
+    """(particles_every, fields_every) from the guessed tau_p = a_p / V_p, V_p the
+    velocity for which t_end is TRAVEL box lengths (never below 10 tau)."""
+    tau_p = A_PROBE * t_end / (TRAVEL * L)
+    return (max(10.0, round(tau_p / 40.0, -1)),
+            max(10.0, round(tau_p / 4.0, -1)) if method == "fpd" else 0.0)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    study_arguments(ap, f"results/{NAME}")
+    study_arguments(ap, f"results/{NAME}", sizes=True)
+    ap.add_argument("--F", type=float, nargs="+", default=None,
+                    help="run only these forces of the mode's list")
+    ap.add_argument("--methods", nargs="+", choices=("fpd", "rd"), default=["fpd", "rd"],
+                    help="run only these methods")
     args = ap.parse_args(argv)
     out = study_out(args, f"results/{NAME}")
     p = QUICK if args.quick else FULL
-    L, F = p["L"], p["F"]
-    t_end = {m: (p["t_end"][m] if args.quick else full_t_end(m, L, F)) for m in ("fpd", "rd")}
+    Ls = only_sizes(p["L"], args)
+    Fs = p["F"]
+    if args.F:
+        bad = [F for F in args.F if not any(math.isclose(F, f) for f in Fs)]
+        if bad:
+            print(f"error: --F {' '.join(map(str, bad))}: not in this mode's forces {Fs}",
+                  file=sys.stderr)
+            return 2
+        Fs = [f for f in Fs if any(math.isclose(F, f) for F in args.F)]
 
     # ------------------------------------------------------------ the runs
-    base = {"system": {"L": L, "phi": PHI, "probe": "A"}, "drive": {"F": F},
-            "output": {"fields_every": 0.0}}
-    points = [{"method": m, "run.t_end": t_end[m]} for m in ("fpd", "rd")]
-    write_sweep(out / "sweep", base, points=points, dims=["method"],
+    base = {"system": {"phi": PHI, "probe": "A"}}
+    points = []
+    for m in args.methods:
+        for L in Ls:
+            for F in Fs:
+                t_end = p["t_end"] if args.quick else full_t_end(m, L, F)
+                pe, fe = (10.0, 0.0) if args.quick else output_every(m, L, F, t_end)
+                points.append({"method": m, "L": L, "F": F, "run.t_end": t_end,
+                               "output.particles_every": pe, "output.fields_every": fe})
+    write_sweep(out / "sweep", base, points=points, dims=["method", "L", "F"],
                 header=__doc__.split("\n\n")[0])
     rows = run_study_sweep(out / "sweep", args)
 
@@ -65,25 +103,31 @@ def main(argv=None):
     import xarray as xr
 
     from fpd_fv.analysis import analyze
+    from fpd_fv.analysis.archive import archive_name, keep_maps, write_summary
 
     sweep = load_sweep(out / "sweep")
     ds, scalars = {}, []
     for pt, r in zip(sweep.points, rows):
-        m = pt.coords["method"]
+        m, L, F = pt.coords["method"], pt.coords["L"], pt.coords["F"]
         if r["status"] != "finished":
-            print(f"{m}: not finished ({r['status']}); no maps", file=sys.stderr)
+            print(f"{pt.name}: not finished ({r['status']}); no maps", file=sys.stderr)
             continue
         res = analyze(pt.dir(sweep.dir), lags=LAGS, figures=False)
         src = pt.dir(sweep.dir) / "output" / "analysis.nc"
-        shutil.copyfile(src, out / f"{NAME}_{m}.nc")
-        ds[m] = xr.open_dataset(out / f"{NAME}_{m}.nc")
+        dest = out / f"{NAME}_{m}_L{L}_F{F:g}.nc"
+        shutil.copyfile(src, dest)
+        if args.data is not None:
+            keep_maps(src, args.data / "maps" / (archive_name(m, L, PHI, F, 1) + ".nc"))
+        ds[(m, L, F)] = xr.open_dataset(dest)
         scalars.append({"method": m, "L": L, "F": F, "phi": r["phi_realised"],
                         **{k: res.get(k) for k in ("C_D", "C_D_err", "C_D_ratio",
                                                    "dV_over_V", "stuck",
                                                    "probe_travel_over_L", "map_samples",
-                                                   "fluid_force_x_over_F_eff",
-                                                   "solid_force_x_over_F_eff")},
+                                                   "fluid_force_abs_x_mean",
+                                                   "solid_force_abs_x_mean")},
                         "G_u_lags_travel": res.get("G_u_lags_travel")})
+    if args.data is not None and scalars:
+        write_summary(args.data / "maps")
     with open(out / f"{NAME}.csv", "w", newline="") as f:
         if scalars:
             w = csv.DictWriter(f, fieldnames=list(scalars[0]), lineterminator="\n")
@@ -99,8 +143,11 @@ def main(argv=None):
     titles = [r"$n(r)/n_0$", r"$\langle v\rangle/\bar V_p$", r"$\delta v/\bar V_p$",
               r"$G_p$", rf"$G_u$, $\Delta l_p$ = {LAGS[0]} $a_p$",
               rf"$G_u$, $\Delta l_p$ = {LAGS[1]} $a_p$"]
-    fig, axs = plt.subplots(2, len(cols), figsize=(2.2 * len(cols), 4.6), squeeze=False)
-    for i, m in enumerate(("fpd", "rd")):
+    keys = sorted(ds) or [(m, L, F) for m in args.methods for L in Ls for F in Fs]
+    fig, axs = plt.subplots(len(keys), len(cols), figsize=(2.2 * len(cols), 2.3 * len(keys)),
+                            squeeze=False)
+    for i, key in enumerate(keys):
+        m = key[0]
         for j, c in enumerate(cols):
             ax = axs[i, j]
             ax.set_xticks([])
@@ -108,8 +155,8 @@ def main(argv=None):
             if i == 0:
                 ax.set_title(titles[j], fontsize=8)
             if j == 0:
-                ax.set_ylabel(m.upper())
-            d = ds.get(m)
+                ax.set_ylabel(f"{m.upper()}, L = {key[1]}, F = {key[2]:g}", fontsize=7)
+            d = ds.get(key)
             if d is None:
                 continue
             ap_ = float(d.attrs.get("a_probe", 8.96))
@@ -150,8 +197,8 @@ def main(argv=None):
             ax.set_aspect("equal")
             cb = fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02)
             cb.ax.tick_params(labelsize=6)
-    fig.suptitle(rf"$\Phi$ = {PHI}, L = {L}, F = {F:g} (probe frame, drag along +x, "
-                 r"axes in $a_p$)" + (" — quick mode" if args.quick else ""), fontsize=9)
+    fig.suptitle(rf"$\Phi$ = {PHI} (probe frame, drag along +x, axes in $a_p$)"
+                 + (" — quick mode" if args.quick else ""), fontsize=9)
     fig.tight_layout()
     fig.savefig(out / f"{NAME}.png", dpi=150)
     if args.docs:
@@ -161,7 +208,7 @@ def main(argv=None):
         d.close()
     for s in scalars:
         print(s)
-    print(f"-> {out / NAME}.{{csv,png}}, {out / NAME}_{{fpd,rd}}.nc")
+    print(f"-> {out / NAME}.{{csv,png}}, {out / NAME}_{{method}}_L{{L}}_F{{F}}.nc")
     return 0
 
 
