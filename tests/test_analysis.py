@@ -284,8 +284,11 @@ def test_analyze_pipeline(tmp_path, method, capsys):
         np.testing.assert_allclose(cw[1:], a["C_D"], rtol=0.02)
         assert cw[0] > cw[1:].max()
     if figs:
+        # the slowest and the fastest instant of the window, drawn
+        assert a["snapshot_slow_V_over_V_mean"] < a["snapshot_fast_V_over_V_mean"]
+        assert a["snapshot_slow_t"] >= a["t_average_start"]
         for name in ("velocity", "spectrum", "density", "G_p", "G_u", "flow",
-                     "dissipation", "force_chains"):
+                     "dissipation", "force_chains", "snapshot_slow", "snapshot_fast"):
             assert (out / "figures" / f"{name}.png").stat().st_size > 1000
         from test_output import _checker
 
@@ -360,3 +363,22 @@ def test_travel_windows_give_the_drag_of_each_stretch_of_travel():
     assert len(cdj) in (n - 1, n)
     assert np.allclose(cdj[4:-1], F_eff / 2e-3, rtol=0.3)
     assert travel_windows(t[:3], x[:3], F_eff, L)[4].size == 0
+
+
+def test_pick_instants_finds_the_slowest_and_the_fastest_stretch():
+    """x(t) moves at 1 except for a slow stretch (0.2) around t = 300 and a fast one (3)
+    around t = 700: among frames every 50, the picked instants are those centred on
+    them, with their exact local velocities."""
+    from fpd_fv.analysis.stats import local_velocity, pick_instants
+
+    t = np.linspace(0.0, 1000.0, 20001)
+    v = np.ones_like(t)
+    v[(t >= 275) & (t < 325)] = 0.2
+    v[(t >= 675) & (t < 725)] = 3.0
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    frames = np.arange(50.0, 1000.0, 50.0)
+    ks, kf, V = pick_instants(t, x, frames, width=40.0)
+    assert frames[ks] == 300.0 and frames[kf] == 700.0
+    assert V[ks] == pytest.approx(0.2, rel=1e-3) and V[kf] == pytest.approx(3.0, rel=1e-3)
+    assert local_velocity(t, x, [100.0], 40.0)[0] == pytest.approx(1.0, rel=1e-6)
+    assert pick_instants(t, x, [], 40.0)[:2] == (None, None)

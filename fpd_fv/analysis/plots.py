@@ -80,9 +80,11 @@ def _has_data(a) -> bool:
     return bool(np.isfinite(a).any())
 
 
-def make_figures(outdir, ds, run, res, chain=None) -> list[Path]:
+def make_figures(outdir, ds, run, res, chain=None, snapshots=None) -> list[Path]:
     """Write the figures into ``outdir`` from the analysis dataset ``ds``; returns the
-    paths.  ``chain``: optional (pos, radius, PairSet, flow) force-chain snapshot.
+    paths.  ``chain``: optional (pos, radius, PairSet, flow) force-chain snapshot;
+    ``snapshots``: optional {"slow": ..., "fast": ...} instants of the window
+    (``snapshot_slow.png``, ``snapshot_fast.png``).
 
     A figure without data (a lone probe has no host density and no G_p) is not
     written: ``res["figures_skipped"]`` says why.  Every figure is titled with
@@ -207,14 +209,12 @@ def make_figures(outdir, ds, run, res, chain=None) -> list[Path]:
         save(fig, "dissipation.png")
     if chain is not None:
         save(_chain_figure(plt, run, res, *chain), "force_chains.png")
+    for which, snap in (snapshots or {}).items():
+        save(_snapshot_figure(plt, run, res, which, snap), f"snapshot_{which}.png")
     return paths
 
 
 def _chain_figure(plt, run, res, pos, radius, pairs, flow, t):
-    from matplotlib.collections import LineCollection, PatchCollection
-    from matplotlib.patches import Circle
-
-    L = run.L
     ap = res["a_probe"]
     fig, ax = plt.subplots(layout="constrained", figsize=(6.2, 5.4))
     if flow is not None:
@@ -222,6 +222,17 @@ def _chain_figure(plt, run, res, pos, radius, pairs, flow, t):
         s = max(1, len(xc) // 32)
         ax.quiver(xc[::s] / ap, yc[::s] / ap, uc[::s, ::s].T, vc[::s, ::s].T,
                   color="0.6", width=0.002, zorder=1)
+    _draw_chains(ax, fig, pos, radius, pairs, ap, run.L)
+    ax.set_title(f"force chains at t = {t:.4g}" + (" over the flow" if flow is not None else ""))
+    return fig
+
+
+def _draw_chains(ax, fig, pos, radius, pairs, ap, L, lw=1.8):
+    """Particle outlines (the probe filled) and the pair forces as segments coloured by
+    magnitude, in the lab frame, axes in a_p."""
+    from matplotlib.collections import LineCollection, PatchCollection
+    from matplotlib.patches import Circle
+
     circ = [Circle((p[0] / ap, p[1] / ap), r / ap) for p, r in zip(pos, radius)]
     ax.add_collection(PatchCollection(circ, facecolor="none", edgecolor="0.35", lw=0.5,
                                       zorder=2))
@@ -240,12 +251,49 @@ def _chain_figure(plt, run, res, pos, radius, pairs, flow, t):
 
         lo, hi = float(mag.min()), float(mag.max())
         norm = LogNorm(lo, hi) if lo > 0 and hi > 100 * lo else Normalize(lo, hi)
-        lc = LineCollection(segs, array=mag, cmap="plasma", norm=norm, linewidths=1.8,
+        lc = LineCollection(segs, array=mag, cmap="plasma", norm=norm, linewidths=lw,
                             zorder=3)
         ax.add_collection(lc)
         fig.colorbar(lc, ax=ax, label=r"pair force $|F^{ij}|$ [lattice units]", shrink=0.85)
-    ax.set_xlim(0, L / ap); ax.set_ylim(0, L / ap)
+    ax.set_xlim(0, L / ap)
+    ax.set_ylim(0, L / ap)
     ax.set_aspect("equal")
-    ax.set_xlabel(r"$x / a_p$"); ax.set_ylabel(r"$y / a_p$")
-    ax.set_title(f"force chains at t = {t:.4g}" + (" over the flow" if flow is not None else ""))
+    ax.set_xlabel(r"$x / a_p$")
+    ax.set_ylabel(r"$y / a_p$")
+
+
+def _snapshot_figure(plt, run, res, which, snap):
+    """The slowest or fastest instant of the window: the solvent dissipation density of
+    the field frame (FPD, log scale) with the particles, and the force chains."""
+    from matplotlib.colors import LogNorm
+    from matplotlib.patches import Circle
+
+    ap = res["a_probe"]
+    L = run.L
+    diss = snap.get("dissipation")
+    ncol = 2 if diss is not None else 1
+    fig, axes = plt.subplots(1, ncol, layout="constrained", figsize=(5.6 * ncol, 5.0),
+                             squeeze=False)
+    axes = axes[0]
+    if diss is not None:
+        xc, yc, d = diss
+        pos_ = d[d > 0]
+        norm = (LogNorm(vmin=max(pos_.min(), pos_.max() * 1e-5), vmax=pos_.max())
+                if pos_.size else None)
+        im = axes[0].pcolormesh(xc / ap, yc / ap, np.where(d > 0, d, np.nan).T, cmap=HOT,
+                                norm=norm, shading="nearest")
+        fig.colorbar(im, ax=axes[0], label=r"$\dot E_{diss}$ [lattice units]", shrink=0.85)
+        for p_, r in zip(snap["pos"], snap["radius"]):
+            axes[0].add_patch(Circle((p_[0] / ap, p_[1] / ap), r / ap, fill=False,
+                                     ec="0.8", lw=0.4))
+        axes[0].set_xlim(0, L / ap)
+        axes[0].set_ylim(0, L / ap)
+        axes[0].set_aspect("equal")
+        axes[0].set_xlabel(r"$x / a_p$")
+        axes[0].set_ylabel(r"$y / a_p$")
+        axes[0].set_title(f"dissipation at t = {snap['t']:.4g}", fontsize=9)
+    _draw_chains(axes[-1], fig, snap["pos"], snap["radius"], snap["pairs"], ap, L, lw=1.2)
+    axes[-1].set_title(f"{which}est instant of the window (V_px over tau_p/4 = "
+                       f"{snap['V_rel']:.2f} x its mean):\nforce chains at t = "
+                       f"{snap['t_particles']:.4g}", fontsize=9)
     return fig

@@ -261,6 +261,14 @@ def _analyze(run, lags, transient, figures):
         res["force_chain_pairs"] = len(pairs)
         res["force_chain_max"] = float(pairs.magnitude.max()) if len(pairs) else 0.0
 
+    # snapshots at the slowest and the fastest instant of the window (physics.md 5.9)
+    snapshots = {}
+    if pt is not None and moving and not held and pt.sizes.get("t", 0) > 0 and N > 1:
+        snapshots = _snapshots(run, pt, t, x, drag.t_start, tau_p, V, L)
+        for which, snap in snapshots.items():
+            res[f"snapshot_{which}_t"] = snap["t"]
+            res[f"snapshot_{which}_V_over_V_mean"] = snap["V_rel"]
+
     ds = xr.Dataset({k: xr.Variable(*v) for k, v in data.items()},
                     coords={k: xr.Variable(*v) for k, v in coords.items()})
     ds.attrs = {
@@ -291,7 +299,7 @@ def _analyze(run, lags, transient, figures):
     if figures:
         from .plots import make_figures
 
-        paths = make_figures(out / "figures", ds, run, res, chain)
+        paths = make_figures(out / "figures", ds, run, res, chain, snapshots)
         res["figures"] = [os.path.relpath(q, out) for q in paths]
     s_path = out / "summary.json"
     if s_path.exists():
@@ -330,6 +338,47 @@ def _damaged_input(case_dir: Path) -> str | None:
             return f"{path}: a JSON {type(summary).__name__}, must be an object"
     return None
 
+
+
+#: the probe velocity of a snapshot is its mean over this fraction of tau_p around it
+SNAPSHOT_WIDTH = 0.25
+
+
+def _snapshots(run, pt, t, x, t_start, tau_p, V_mean, L) -> dict:
+    """{"slow": ..., "fast": ...}: the instants of the window at which the probe is
+    slowest and fastest (its mean velocity over SNAPSHOT_WIDTH tau_p, among the FPD
+    field snapshots, or the particle records without fields), each with the particle
+    record nearest to it, its pair forces and (FPD) the dissipation field of the frame."""
+    from .forces import pair_forces
+    from .stats import pick_instants
+
+    fl = run.fields
+    use_fields = fl is not None and fl.sizes.get("t", 0) > 0 and "dissipation" in fl
+    frames = (fl["t"].values if use_fields else pt["t"].values).astype(float)
+    inside = np.flatnonzero(frames >= t_start)
+    if len(inside) < 2:
+        return {}
+    k_slow, k_fast, Vk = pick_instants(t, x, frames[inside], SNAPSHOT_WIDTH * tau_p)
+    if k_slow is None:
+        return {}
+    pot = run.case.get("potential", {})
+    tp = pt["t"].values.astype(float)
+    out = {}
+    for which, k in (("slow", k_slow), ("fast", k_fast)):
+        tk = float(frames[inside[k]])
+        j = int(np.argmin(np.abs(tp - tk)))
+        pos = np.stack([pt["x"].values[j], pt["y"].values[j]], axis=-1).astype(float)
+        radius = pt["radius"].values
+        snap = {"t": tk, "t_particles": float(tp[j]), "V_rel": float(Vk[k] / V_mean),
+                "pos": pos, "radius": radius,
+                "pairs": pair_forces(pos, radius, L, pot.get("epsilon", 1.0),
+                                     pot.get("cutoff", 1.5))}
+        if use_fields:
+            d = fl["dissipation"].isel(t=inside[k]).transpose("x_center", "y_center")
+            snap["dissipation"] = (fl["x_center"].values, fl["y_center"].values,
+                                   d.values.astype(float))
+        out[which] = snap
+    return out
 
 def main(argv=None) -> int:
     """``fpd_fv analyze CASE_DIR [--lags L1 L2 ...] [--transient auto|FRACTION]

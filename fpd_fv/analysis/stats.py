@@ -16,9 +16,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["uniform_velocity", "autocorrelation", "integrated_time", "AutocorrResult",
-           "blocking", "BlockingResult", "mser", "power_spectrum", "ar1_standard_error",
-           "ar1_integrated_time"]
+__all__ = ["uniform_velocity", "local_velocity", "pick_instants", "autocorrelation",
+           "integrated_time", "AutocorrResult", "blocking", "BlockingResult", "mser",
+           "power_spectrum", "ar1_standard_error", "ar1_integrated_time"]
 
 #: Sokal's window constant: the sum of the autocorrelation stops at the first lag
 #: M >= SOKAL_C tau(M) (Sokal 1989; emcee's ``autocorr.integrated_time`` uses 5 too)
@@ -47,6 +47,29 @@ def uniform_velocity(t, x, t0=None, t1=None, n=None):
     xe = np.interp(edges, t, x)
     h = (t1 - t0) / n
     return 0.5 * (edges[1:] + edges[:-1]), np.diff(xe) / h, h
+
+
+def local_velocity(t, x, times, width):
+    """Mean velocity over [t_k - width/2, t_k + width/2] (clipped to the records) at each
+    of ``times``, from the displacement (exact for any step sequence)."""
+    t = np.asarray(t, dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64)
+    times = np.asarray(times, dtype=np.float64)
+    a = np.clip(times - 0.5 * width, t[0], t[-1])
+    b = np.clip(times + 0.5 * width, t[0], t[-1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(b > a, (np.interp(b, t, x) - np.interp(a, t, x)) / (b - a), np.nan)
+
+
+def pick_instants(t, x, times, width):
+    """Indices into ``times`` of the slowest and the fastest instant: the probe's mean
+    velocity over ``width`` around each (:func:`local_velocity`) is smallest and
+    largest there.  Returns (k_slow, k_fast, V) with V the local velocities; (None,
+    None, V) when no instant has one."""
+    V = local_velocity(t, x, times, width)
+    if not np.isfinite(V).any():
+        return None, None, V
+    return int(np.nanargmin(V)), int(np.nanargmax(V)), V
 
 
 def autocorrelation(y):
