@@ -29,28 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from fpd_fv.analysis.archive import archive_name, keep_maps, write_summary
-
-def finished_points(sweep_dir: Path, Ls=None, phis=None, methods=None):
-    """(point directory, case parameters) of the finished points of a sweep that match
-    the filters (phi: the requested area fraction, within 1e-9)."""
-    from fpd_fv.sweep import load_sweep, point_status
-
-    sweep = load_sweep(sweep_dir)
-    out = []
-    for p in sweep.points:
-        v = {**p.coords, **p.extra}
-        if Ls and int(v.get("L", -1)) not in Ls:
-            continue
-        if methods and v.get("method") not in methods:
-            continue
-        if phis and not any(math.isclose(float(v.get("phi", -1)), x, abs_tol=1e-9)
-                            for x in phis):
-            continue
-        if point_status(p.dir(sweep_dir)) != "finished":
-            continue
-        out.append((p.dir(sweep_dir), v))
-    return out
-
+from fpd_fv.sweep import finished_points
 
 def flow_figure(nc: Path, png: Path, extent=8.0, label: str = "") -> None:
     """Mean flow (speed and streamlines) and its deviation around the probe, within

@@ -211,6 +211,32 @@ def test_study_rows_carry_the_force_decomposition(reference, tmp_path):
     assert back["fluid_force_abs_mean"] == a[0]["fluid_force_abs_mean"]
 
 
+def test_finished_points_and_travel_windows_of_a_sweep(reference, tmp_path):
+    """fpd_fv.sweep.finished_points filters a sweep's finished runs by their cases, and
+    scripts/travel_windows.py tabulates their drag over windows of travel: a lone probe
+    is steady after its short start, so every window's C_D is the run's within 2 %."""
+    import csv
+    import importlib.util
+
+    from fpd_fv.sweep import finished_points
+
+    root, _, _ = reference
+    assert len(finished_points(root)) == 4
+    assert len(finished_points(root, Ls=[32])) == 4
+    assert finished_points(root, Ls=[64]) == [] and finished_points(root, methods=["rd"]) == []
+    path = Path(__file__).resolve().parents[1] / "scripts" / "travel_windows.py"
+    spec = importlib.util.spec_from_file_location("travel_windows", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "w.csv"
+    assert mod.main([str(root), "--width", "0.25", "--out", str(out)]) == 0
+    rows = list(csv.DictReader(open(out)))
+    assert rows and set(rows[0]) == set(mod.COLUMNS)
+    for r in rows:
+        if float(r["travel_mid_L"]) > 0.25:
+            assert float(r["C_D"]) == pytest.approx(float(r["C_D_run"]), rel=0.02)
+
+
 def _wait_for(pred, proc, timeout=60.0):
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:

@@ -13,7 +13,7 @@ from .spec import load_sweep
 
 __all__ = ["study_arguments", "only_sizes", "only_phis", "DRAG_GUESS", "STUDY_PHIS",
            "guessed_ratio",
-           "travel_t_end", "study_out", "run_study_sweep",
+           "travel_t_end", "study_out", "run_study_sweep", "finished_points",
            "STUDY_COLUMNS", "FORCE_COLUMNS", "study_rows", "read_study_csv",
            "merge_study_csv"]
 
@@ -115,6 +115,30 @@ def travel_t_end(travel, L, F, ratio, t_min=0.0, t_max=math.inf, a_probe=8.96, x
     om, om2 = shape_factors(a_probe, xi)
     V = om2 / om * F / (friction(L, a_probe, xi)[0] * float(ratio))
     return float(min(t_max, max(t_min, round(travel * L / V, digits))))
+
+
+def finished_points(sweep_dir, Ls=None, phis=None, methods=None) -> list:
+    """(point directory, its sweep parameters) of the finished points of the sweep in
+    ``sweep_dir`` that match the filters (box sizes, requested area fractions within
+    1e-9, methods; None: all), for tools that read finished runs."""
+    from .points import point_status
+
+    sweep_dir = Path(sweep_dir)
+    sweep = load_sweep(sweep_dir)
+    out = []
+    for p in sweep.points:
+        c = p.case
+        if Ls and int(c.system.L) not in Ls:
+            continue
+        if methods and c.method not in methods:
+            continue
+        if phis and not any(math.isclose(float(c.system.phi), x, abs_tol=1e-9)
+                            for x in phis):
+            continue
+        if point_status(p.dir(sweep_dir)) != "finished":
+            continue
+        out.append((p.dir(sweep_dir), {**p.coords, **p.extra}))
+    return out
 
 
 def study_out(args, default_out: str) -> Path:
