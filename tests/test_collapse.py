@@ -96,3 +96,39 @@ def test_mobility_fit_recovers_a_near_field_mobility_and_the_large_box_ratio():
         else:
             # the ratio grows with L towards eta: slope in ln L positive
             assert summary[0]["slope_lnL"] > 0.2 and f["m_local_sigma"] > 5
+
+
+def test_dilute_limit_script_recovers_a_known_large_box_ratio(tmp_path):
+    """scripts/dilute_limit.py on a sweep table made from 1/C_D = m + (1/C_D1)/eta at
+    three sizes returns eta and m, and the first-order law 1 + 2 Phi_h of the
+    hydrodynamic radii (Phi_h/Phi = 1.4259 for the radii of results.md §1)."""
+    import csv
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "dilute_limit.py"
+    spec = importlib.util.spec_from_file_location("dilute_limit", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    eta, m = 1.3, 0.004
+    table = tmp_path / "sweep.csv"
+    cols = ["name", "status", "L", "seed", "phi_realised", "C_D", "C_D_err", "C_D1",
+            "C_D_ratio", "stuck", "converged"]
+    with open(table, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for L, c1 in ((64, 19.5), (128, 9.46), (256, 6.52), (512, 4.87)):
+            for seed, eps in ((1, 1.002), (2, 0.998)):
+                cd = eps / (m + 1.0 / (c1 * eta))
+                w.writerow([f"L={L}__seed={seed}", "finished", L, seed, 0.1, cd, 0.01 * cd,
+                            c1, cd / c1, 0, 1])
+    out = tmp_path / "d.json"
+    assert mod.main(["--table", str(table), "--phi", "0.1", "--out", str(out)]) == 0
+    res = json.loads(out.read_text())
+    f = res["mobility_fit"]
+    assert f["ratio_inf"] == pytest.approx(eta, rel=2e-3)
+    assert f["m_local"] == pytest.approx(m, rel=2e-2)
+    assert res["phi_h_over_phi"] == pytest.approx(1.4259, abs=1e-4)
+    assert res["eta_first_order"] == pytest.approx(1 + 2 * 1.4259 * 0.1, abs=1e-4)
+    assert [s["L"] for s in res["sizes"]] == [64, 128, 256, 512]
