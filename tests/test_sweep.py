@@ -237,6 +237,33 @@ def test_finished_points_and_travel_windows_of_a_sweep(reference, tmp_path):
             assert float(r["C_D"]) == pytest.approx(float(r["C_D_run"]), rel=0.02)
 
 
+def test_refresh_reference_fills_a_missing_reference_drag(reference, tmp_path):
+    """A finished FPD run whose summary lost its C_D1 (no table entry when it ended)
+    gets it back from the drag table by `fpd_fv collect --refresh-reference`, with the
+    ratio and the quality flags; a run that has one is left alone."""
+    import shutil
+
+    from fpd_fv.cli import main
+    from fpd_fv.sweep.collect import REFRESHED, refresh_reference
+
+    root, _, _ = reference
+    copy = tmp_path / "sweep"
+    shutil.copytree(root, copy, ignore=shutil.ignore_patterns("checkpoint*"))
+    name = NAMES[0]
+    f = copy / name / "output" / "summary.json"
+    s = json.loads(f.read_text())
+    want = (s["C_D1"], s["C_D_ratio"])
+    assert want[0] is not None
+    s.update({"C_D1": None, "C_D_ratio": None, "C_D1_source": "unavailable: no table"})
+    f.write_text(json.dumps(s))
+    assert refresh_reference(copy / NAMES[1]) is None  # has its C_D1: unchanged
+    assert main(["collect", str(copy), "--refresh-reference"]) == 0
+    s2 = json.loads(f.read_text())
+    assert (s2["C_D1"], s2["C_D_ratio"]) == pytest.approx(want, rel=1e-12)
+    assert s2["C_D1_source"].endswith(REFRESHED) and "quality_flags" in s2
+    assert refresh_reference(copy / name) is None  # a second call changes nothing
+
+
 def _wait_for(pred, proc, timeout=60.0):
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:

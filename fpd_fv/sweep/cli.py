@@ -126,9 +126,20 @@ def collect_main(argv: list[str]) -> int:
         description="Gather the finished points of a sweep into SWEEP_DIR/sweep.nc "
                     "(CF netCDF over the sweep dims), sweep.csv and sweep.md.")
     ap.add_argument("sweep_dir", metavar="SWEEP_DIR")
+    ap.add_argument("--refresh-reference", action="store_true",
+                    help="first fill in C_D1 (and C_D/C_D1) of finished FPD runs whose "
+                         "summary has none, from the drag table as it is now (after "
+                         "`fpd_fv calibrate` added their box size)")
     args = ap.parse_args(argv)
     try:
         sweep = load_sweep(args.sweep_dir)
+        if args.refresh_reference:
+            from .collect import refresh_reference
+
+            for p in sweep.points:
+                src = refresh_reference(p.dir(sweep.dir))
+                if src is not None:
+                    print(f"collect: {p.name}: C_D1 from {src}")
         paths = collect(sweep)
     except CaseError as exc:
         error(str(exc))

@@ -24,7 +24,8 @@ from ..analysis.drag import CONVERGED_TRAVEL
 from .points import FAILED_FILE, point_status
 from .spec import SweepError, Sweep, load_sweep
 
-__all__ = ["TABLE_COLUMNS", "SEED_COLUMNS", "collect_rows", "seed_means", "collect"]
+__all__ = ["TABLE_COLUMNS", "SEED_COLUMNS", "collect_rows", "seed_means", "collect",
+           "refresh_reference"]
 
 
 #: the per-point quantities of sweep.csv / sweep.nc: name -> (long_name, units)
@@ -221,6 +222,41 @@ def _num(v):
         return float(v)
     except (TypeError, ValueError):
         return math.nan
+
+
+#: appended to the source line of a reference drag filled in after the run
+REFRESHED = " (filled in after the run by fpd_fv collect --refresh-reference)"
+
+
+def refresh_reference(point_dir, table=None) -> str | None:
+    """Fill in the reference drag C_D^(1) of a finished FPD run whose summary has none
+    (the drag table had no entry for its box when the run ended, or could not be read):
+    look it up in the table now (``table``: a :class:`fpd_fv.friction.DragTable`, None:
+    the packaged one), then write C_D1, its source, C_D_ratio and the quality flags
+    into summary.json.  Returns the new source line, or None when nothing changed (the
+    summary has a C_D1 already, the run is RD, whose friction the run itself needed,
+    or the table still has nothing)."""
+    from ..config import load_case
+    from ..files import write_json_atomic
+    from ..friction import DragTable
+    from ..quality import quality_flags
+
+    point_dir = Path(point_dir)
+    path = point_dir / OUTPUT_DIR / SUMMARY_FILE
+    if not path.is_file():
+        return None
+    summary = json.loads(path.read_text(encoding="utf-8"))
+    if summary.get("method") != "fpd" or summary.get("C_D1") is not None:
+        return None
+    C1, src = (table or DragTable()).probe_drag(load_case(point_dir))
+    if C1 is None:
+        return None
+    C_D = summary.get("C_D")
+    summary.update({"C_D1": C1, "C_D1_source": src + REFRESHED,
+                    "C_D_ratio": (C_D / C1) if C_D is not None else None})
+    summary["quality_flags"] = quality_flags(summary)
+    write_json_atomic(path, summary)
+    return summary["C_D1_source"]
 
 
 def collect(sweep_or_dir) -> list[Path]:
