@@ -31,6 +31,23 @@ import numpy as np
 from fpd_fv.analysis.archive import archive_name, keep_maps, write_summary
 from fpd_fv.sweep import finished_points
 
+def _finish(fig, axes, title, png: Path, ring: str) -> None:
+    """The probe's outline (dashed, colour ``ring``), equal axes in a_p, the title;
+    save to ``png`` and close."""
+    import matplotlib.pyplot as plt
+
+    for ax in axes:
+        ax.add_patch(plt.Circle((0, 0), 1.0, fill=False, ls="--", color=ring))
+        ax.set_aspect("equal")
+        ax.set_xlabel(r"$x / a_p$  (drive along +x)")
+        ax.set_ylabel(r"$y / a_p$")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+
+
 def flow_figure(nc: Path, png: Path, extent=8.0, label: str = "") -> None:
     """Mean flow (speed and streamlines) and its deviation around the probe, within
     +-extent a_p; x along the drive, y up (origin lower)."""
@@ -58,16 +75,7 @@ def flow_figure(nc: Path, png: Path, extent=8.0, label: str = "") -> None:
     im = axes[1].pcolormesh(x, y, dv, shading="auto", cmap="viridis")
     fig.colorbar(im, ax=axes[1], label=r"$\delta v / \bar V_p$")
     axes[1].set_title("flow fluctuation", fontsize=10)
-    for ax in axes:
-        ax.add_patch(plt.Circle((0, 0), 1.0, fill=False, ls="--", color="w"))
-        ax.set_aspect("equal")
-        ax.set_xlabel(r"$x / a_p$  (drive along +x)")
-        ax.set_ylabel(r"$y / a_p$")
-    fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(png, dpi=100)
-    plt.close(fig)
+    _finish(fig, axes, title, png, ring="w")
 
 
 def _coarsen(x, y, q, k):
@@ -113,16 +121,7 @@ def density_figure(nc: Path, png: Path, extent=8.0, label: str = "", bin_a=0.25)
     im = axes[1].pcolormesh(x, y, gp, shading="auto", cmap="RdBu_r", vmin=-lim, vmax=lim)
     fig.colorbar(im, ax=axes[1], label=r"$G_p$ (per unit area)")
     axes[1].set_title(r"$G_p$: stress shared with the probe", fontsize=10)
-    for ax in axes:
-        ax.add_patch(plt.Circle((0, 0), 1.0, fill=False, ls="--", color="k"))
-        ax.set_aspect("equal")
-        ax.set_xlabel(r"$x / a_p$  (drive along +x)")
-        ax.set_ylabel(r"$y / a_p$")
-    fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(png, dpi=100)
-    plt.close(fig)
+    _finish(fig, axes, title, png, ring="k")
 
 
 def trace_figure(ncs, png: Path, span=200.0) -> None:

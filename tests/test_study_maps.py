@@ -60,23 +60,17 @@ def test_keep_maps_keeps_the_maps_to_four_digits_and_the_attributes(tmp_path):
             assert not np.array_equal(a, b.astype(np.float32)), v  # quantized
 
 
-def test_flow_figure_draws(tmp_path):
+def test_figures_draw(tmp_path):
+    """The mean-flow, density/G_p and trace figures from kept files."""
     mod = _script()
     _analysis(tmp_path / "analysis.nc")
-    archive.keep_maps(tmp_path / "analysis.nc", tmp_path / "m.nc")
-    mod.flow_figure(tmp_path / "m.nc", tmp_path / "f.png", extent=3.0)
-    assert (tmp_path / "f.png").stat().st_size > 10000
-
-
-def test_density_and_trace_figures_draw(tmp_path):
-    mod = _script()
-    _analysis(tmp_path / "analysis.nc")
-    archive.keep_maps(tmp_path / "analysis.nc", tmp_path / "fpd_a.nc")
+    for name in ("fpd_a", "rd_b"):
+        archive.keep_maps(tmp_path / "analysis.nc", tmp_path / f"{name}.nc")
+    mod.flow_figure(tmp_path / "fpd_a.nc", tmp_path / "f.png", extent=3.0)
     mod.density_figure(tmp_path / "fpd_a.nc", tmp_path / "d.png", extent=3.0)
-    assert (tmp_path / "d.png").stat().st_size > 10000
-    archive.keep_maps(tmp_path / "analysis.nc", tmp_path / "rd_b.nc")
     mod.trace_figure([tmp_path / "fpd_a.nc", tmp_path / "rd_b.nc"], tmp_path / "t.png")
-    assert (tmp_path / "t.png").stat().st_size > 10000
+    for png in ("f", "d", "t"):
+        assert (tmp_path / f"{png}.png").stat().st_size > 10000, png
 
 
 def test_shell_summary_reads_fore_aft_contrast(tmp_path):

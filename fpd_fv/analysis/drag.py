@@ -194,15 +194,16 @@ def travel_windows(t, x, F_eff, L, width=0.5):
     d = (np.asarray(x, dtype=np.float64) - float(x[0])) / float(L)
     reach = np.maximum.accumulate(d)  # first arrival at a travel is where this rises
     n = int(np.floor(reach[-1] / width + 1e-12)) if len(d) else 0
+    if n == 0:
+        e = np.empty(0)
+        return e, e, e, e, e
     edges = width * np.arange(n + 1)
-    te = np.empty(n + 1)
-    for k, e in enumerate(edges):
-        i = int(np.searchsorted(reach, e, side="left"))
-        if i == 0:
-            te[k] = t[0]
-        else:  # d crosses e between records i-1 and i (reach[i-1] < e <= d[i])
-            f = (e - d[i - 1]) / (d[i] - d[i - 1]) if d[i] != d[i - 1] else 1.0
-            te[k] = t[i - 1] + min(max(f, 0.0), 1.0) * (t[i] - t[i - 1])
+    # record i is the first to reach each edge, so d crosses it between i - 1 and i
+    # (reach[i-1] < e <= d[i], hence d[i] > d[i-1]); an edge at the start is t[0]
+    i = np.maximum(np.searchsorted(reach, edges, side="left"), 1)
+    with np.errstate(divide="ignore", invalid="ignore"):  # only at the start edge
+        f = np.clip((edges - d[i - 1]) / (d[i] - d[i - 1]), 0.0, 1.0)
+    te = np.where(edges <= 0.0, t[0], t[i - 1] + f * (t[i] - t[i - 1]))
     dur = np.diff(te)
     return edges[:-1], edges[1:], te[:-1], te[1:], F_eff * dur / (width * float(L))
 

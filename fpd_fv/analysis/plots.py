@@ -255,6 +255,11 @@ def _draw_chains(ax, fig, pos, radius, pairs, ap, L, lw=1.8):
                             zorder=3)
         ax.add_collection(lc)
         fig.colorbar(lc, ax=ax, label=r"pair force $|F^{ij}|$ [lattice units]", shrink=0.85)
+    _box_axes(ax, L, ap)
+
+
+def _box_axes(ax, L, ap):
+    """The whole periodic box, lab frame, axes in a_p."""
     ax.set_xlim(0, L / ap)
     ax.set_ylim(0, L / ap)
     ax.set_aspect("equal")
@@ -286,11 +291,7 @@ def _snapshot_figure(plt, run, res, which, snap):
         for p_, r in zip(snap["pos"], snap["radius"]):
             axes[0].add_patch(Circle((p_[0] / ap, p_[1] / ap), r / ap, fill=False,
                                      ec="0.8", lw=0.4))
-        axes[0].set_xlim(0, L / ap)
-        axes[0].set_ylim(0, L / ap)
-        axes[0].set_aspect("equal")
-        axes[0].set_xlabel(r"$x / a_p$")
-        axes[0].set_ylabel(r"$y / a_p$")
+        _box_axes(axes[0], L, ap)
         axes[0].set_title(f"dissipation at t = {snap['t']:.4g}", fontsize=9)
     _draw_chains(axes[-1], fig, snap["pos"], snap["radius"], snap["pairs"], ap, L, lw=1.2)
     axes[-1].set_title(f"{which}est instant of the window (V_px over tau_p/4 = "

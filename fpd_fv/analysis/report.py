@@ -239,12 +239,7 @@ def _analyze(run, lags, transient, figures):
     # force-chain snapshot (last particle record; flow from the nearest field snapshot)
     chain = None
     if pt is not None and pt.sizes.get("t", 0) > 0 and N > 1:
-        from .forces import pair_forces
-
-        pos = np.stack([pt["x"].values[-1], pt["y"].values[-1]], axis=-1).astype(float)
-        radius = pt["radius"].values
-        pot = run.case.get("potential", {})
-        pairs = pair_forces(pos, radius, L, pot.get("epsilon", 1.0), pot.get("cutoff", 1.5))
+        pos, radius, pairs = _configuration(run, pt, -1, L)
         tsnap = float(pt["t"].values[-1])
         flow = None
         fl = run.fields
@@ -339,9 +334,19 @@ def _damaged_input(case_dir: Path) -> str | None:
     return None
 
 
-
 #: the probe velocity of a snapshot is its mean over this fraction of tau_p around it
 SNAPSHOT_WIDTH = 0.25
+
+
+def _configuration(run, pt, j, L):
+    """(positions, radii, pair forces) of particle record ``j``."""
+    from .forces import pair_forces
+
+    pos = np.stack([pt["x"].values[j], pt["y"].values[j]], axis=-1).astype(float)
+    radius = pt["radius"].values
+    pot = run.case.get("potential", {})
+    return pos, radius, pair_forces(pos, radius, L, pot.get("epsilon", 1.0),
+                                    pot.get("cutoff", 1.5))
 
 
 def _snapshots(run, pt, t, x, t_start, tau_p, V_mean, L) -> dict:
@@ -349,7 +354,6 @@ def _snapshots(run, pt, t, x, t_start, tau_p, V_mean, L) -> dict:
     slowest and fastest (its mean velocity over SNAPSHOT_WIDTH tau_p, among the FPD
     field snapshots, or the particle records without fields), each with the particle
     record nearest to it, its pair forces and (FPD) the dissipation field of the frame."""
-    from .forces import pair_forces
     from .stats import pick_instants
 
     fl = run.fields
@@ -361,24 +365,21 @@ def _snapshots(run, pt, t, x, t_start, tau_p, V_mean, L) -> dict:
     k_slow, k_fast, Vk = pick_instants(t, x, frames[inside], SNAPSHOT_WIDTH * tau_p)
     if k_slow is None:
         return {}
-    pot = run.case.get("potential", {})
     tp = pt["t"].values.astype(float)
     out = {}
     for which, k in (("slow", k_slow), ("fast", k_fast)):
         tk = float(frames[inside[k]])
         j = int(np.argmin(np.abs(tp - tk)))
-        pos = np.stack([pt["x"].values[j], pt["y"].values[j]], axis=-1).astype(float)
-        radius = pt["radius"].values
+        pos, radius, pairs = _configuration(run, pt, j, L)
         snap = {"t": tk, "t_particles": float(tp[j]), "V_rel": float(Vk[k] / V_mean),
-                "pos": pos, "radius": radius,
-                "pairs": pair_forces(pos, radius, L, pot.get("epsilon", 1.0),
-                                     pot.get("cutoff", 1.5))}
+                "pos": pos, "radius": radius, "pairs": pairs}
         if use_fields:
             d = fl["dissipation"].isel(t=inside[k]).transpose("x_center", "y_center")
             snap["dissipation"] = (fl["x_center"].values, fl["y_center"].values,
                                    d.values.astype(float))
         out[which] = snap
     return out
+
 
 def main(argv=None) -> int:
     """``fpd_fv analyze CASE_DIR [--lags L1 L2 ...] [--transient auto|FRACTION]
