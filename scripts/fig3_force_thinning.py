@@ -9,8 +9,8 @@ RD's.  Phi = 0.65, probe A, F from 0.01 to 10; L = 64 (and 128, 256 in the full 
 point with a stuck seed is stuck, the rule of `fpd_fv fit`), and the yield bracket of
 each method and size (fpd_fv.fit.yield_bracket: the largest F at which every seed is
 stuck, the smallest F above it at which every seed moves) goes to RESULTS/yield.json.
-Each run lasts until the probe has travelled about N_TRAVEL box lengths at a
-guessed drag (capped); a probe that travels less than stuck_travel a_p, or whose
+Each run lasts until the probe has travelled about two box lengths at the drag
+of a guessed thinning curve (RATIO_GUESS; capped at t = 1.5e6); a probe that travels less than stuck_travel a_p, or whose
 mean velocity is not measurably positive, is reported stuck (no C_D).
 
 Units: lattice units (spacing 1, rho = eta_s = 1).
@@ -46,13 +46,27 @@ PHI = 0.65
 F_FULL = [0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0]
 F_QUICK = [0.01, 0.1, 0.3, 1.0, 3.0, 10.0]
 L_FULL, L_QUICK = [64, 128, 256], [64]
-#: guessed C_D / C_D^(1) at Phi = 0.65 and F = 0.5, only to size the runs
-RATIO_GUESS = {"fpd": 36.0, "rd": 3.0}
+#: guessed thinning curve C_D / C_D^(1) against F at Phi = 0.65, only to size the runs:
+#: the measured ratios of docs/data/drag_vs_F.csv (RD: L = 128, seed 1, where the jammed
+#: box slides as one block below F = 0.05; FPD: L = 64, seed 1, whose arrest at F = 0.2
+#: is bridged; FPD at L = 128, F = 0.5 measures 59).  Interpolated in log F, held
+#: constant beyond the ends; a run whose probe is slower than the guess travels less
+#: and is flagged short_travel, never wrong.
+RATIO_GUESS = {"fpd": ((0.02, 260.0), (0.05, 520.0), (0.1, 700.0), (0.5, 67.0),
+                       (1.0, 36.0), (2.0, 32.0)),
+               "rd": ((0.01, 51.0), (0.02, 49.0), (0.05, 29.0), (0.1, 10.0), (0.2, 7.1),
+                      (0.5, 5.5), (1.0, 4.8), (2.0, 4.2), (5.0, 3.1), (10.0, 3.1))}
+
+
+def guessed_ratio(method, F):
+    """C_D / C_D^(1) that :data:`RATIO_GUESS` predicts at force ``F``."""
+    Fg, r = np.array(RATIO_GUESS[method]).T
+    return float(np.exp(np.interp(np.log(F), np.log(Fg), np.log(r))))
 
 
 def run_length(method, L, F, travel, t_min, t_max):
-    """t_end for ``travel`` box lengths at the guessed drag (thinning ignored)."""
-    return travel_t_end(travel, L, F, RATIO_GUESS[method], t_min, t_max)
+    """t_end for ``travel`` box lengths at the guessed drag of the thinning curve."""
+    return travel_t_end(travel, L, F, guessed_ratio(method, F), t_min, t_max)
 
 
 def main(argv=None):

@@ -24,7 +24,9 @@ Times: docs/results.md (2-core machine, two dask workers, Numba warm-up included
 Writes RESULTS/fig4_maps_{method}_L{L}_F{F}.nc (the analyses, CF), RESULTS/fig4_maps.csv
 (the scalars) and RESULTS/fig4_maps.png; with --data DIR the maps, G_u and the
 velocity trace of each run also as a small archive in DIR/maps/
-(fpd_fv.analysis.archive); the runs in RESULTS/sweep/ (RESULTS: --out, default
+(fpd_fv.analysis.archive), and the figure also draws the archived runs of both methods
+at the chosen sizes and forces (a figure made in parts); with --docs DIR the figure
+as DIR/fig4_maps_L{sizes}.png; the runs in RESULTS/sweep/ (RESULTS: --out, default
 results/fig4_maps[-quick]).
 """
 from __future__ import annotations
@@ -143,6 +145,15 @@ def main(argv=None):
     titles = [r"$n(r)/n_0$", r"$\langle v\rangle/\bar V_p$", r"$\delta v/\bar V_p$",
               r"$G_p$", rf"$G_u$, $\Delta l_p$ = {LAGS[0]} $a_p$",
               rf"$G_u$, $\Delta l_p$ = {LAGS[1]} $a_p$"]
+    if args.data is not None and not args.quick:
+        # the figure also shows the archived runs of the same sizes and forces (both
+        # methods), so that a run made in parts draws the whole figure
+        for m in ("fpd", "rd"):
+            for L in Ls:
+                for F in Fs:
+                    nc = args.data / "maps" / (archive_name(m, L, PHI, F, 1) + ".nc")
+                    if (m, L, F) not in ds and nc.is_file():
+                        ds[(m, L, F)] = xr.open_dataset(nc)
     keys = sorted(ds) or [(m, L, F) for m in args.methods for L in Ls for F in Fs]
     fig, axs = plt.subplots(len(keys), len(cols), figsize=(2.2 * len(cols), 2.3 * len(keys)),
                             squeeze=False)
@@ -175,8 +186,10 @@ def main(argv=None):
                 if c == "density" and np.isfinite(v).any():
                     kw.update(vmin=0.0, vmax=max(2.0, float(np.nanpercentile(v, 99))))
                 if kw["cmap"] == "RdBu_r":
-                    lim = np.nanmax(np.abs(v)) if np.isfinite(v).any() else 1.0
-                    kw.update(vmin=-lim, vmax=lim)
+                    # the 99.5th percentile of |v|: the few contact bins saturate
+                    # instead of whitening the rest of the map
+                    lim = float(np.nanpercentile(np.abs(v), 99.5)) if np.isfinite(v).any() else 1.0
+                    kw.update(vmin=-(lim or 1.0), vmax=lim or 1.0)
                 im = ax.pcolormesh(x, y, v, shading="auto", **kw)
             else:
                 if "flow_u" not in d:
@@ -203,7 +216,8 @@ def main(argv=None):
     fig.savefig(out / f"{NAME}.png", dpi=150)
     if args.docs:
         args.docs.mkdir(parents=True, exist_ok=True)
-        fig.savefig(args.docs / f"{NAME}{'-quick' if args.quick else ''}.png", dpi=60)
+        tail = "-quick" if args.quick else "_L" + "-".join(str(L) for L in Ls)
+        fig.savefig(args.docs / f"{NAME}{tail}.png", dpi=60)
     for d in ds.values():
         d.close()
     for s in scalars:
