@@ -13,7 +13,10 @@ with runs that did not travel 2 L after the transient is drawn open.  Where the 
 table drag_vs_phi_forces.csv is there (merged beside the study table by the same
 ``--data`` option), its seed means go to drag_vs_phi_forces_seed_means.csv and the
 figure force_decomposition.png: the fluid and solid force on the probe, <|F_x|>/F_eff,
-against Phi per method and L.  The collapse moves each point to the requested Phi
+against Phi per method and L.  Where the force-sweep table drag_vs_F.csv is there
+(scripts/fig3_force_thinning.py --data), its seed means per (method, L, Phi, F) go to
+drag_vs_F_seed_means.csv, the yield bracket of each sweep to drag_vs_F_yield.json and
+the figure drag_vs_F_all.png (C_D/C_D^(1) and dV_p/V_p against F).  The collapse moves each point to the requested Phi
 along the divergence law of fpd_fv.sweep.DRAG_GUESS (the L = 64 fits).
 
 Run:   python scripts/plot_study.py [--data docs/data] [--docs docs/figures]
@@ -29,7 +32,8 @@ import numpy as np
 
 from fpd_fv.collapse import (COLLAPSE_COLUMNS, COLLAPSE_POINT_COLUMNS, MOBILITY_COLUMNS,
                              mobility_fit, size_collapse)
-from fpd_fv.fit import combine_seeds, study_table_rows
+from fpd_fv.files import write_json_atomic
+from fpd_fv.fit import combine_seeds, study_table_rows, yield_bracket
 from fpd_fv.sweep import DRAG_GUESS, STUDY_PHIS, read_study_csv
 
 COLUMNS = ("method", "L", "phi", "F", "n_runs", "n_stuck", "n_not_converged", "C_D_ratio",
@@ -42,13 +46,13 @@ def seed_means(rows, F=0.5):
     rule `fpd_fv fit` uses: a point with a stuck seed is stuck and has no mean); for a
     single run, its own statistical error of C_D/C_D^(1) (C_D_err / C_D1) and none for
     dV_p/V_p."""
-    sel = [r for r in rows if r["F"] is not None and math.isclose(r["F"], F)]
+    sel = [r for r in rows if r["F"] is not None and (F is None or math.isclose(r["F"], F))]
     out = []
     for r in combine_seeds(study_table_rows(sel)):
         one = "n_seeds" not in r
         stuck = bool(r.get("stuck"))
         row = {"method": r["method"], "L": int(r["L"]), "phi": float(r["phi_realised"]),
-               "F": F, "n_runs": 1 if one else int(r["n_seeds"]),
+               "F": float(r["F"]), "n_runs": 1 if one else int(r["n_seeds"]),
                "n_stuck": int(stuck) if one else int(r["n_stuck"]),
                "n_not_converged": int(not r["converged"]) if one
                else int(r["n_not_converged"])}
@@ -58,7 +62,63 @@ def seed_means(rows, F=0.5):
             e = r.get(k + "_err") if row[k] is not None else None
             row[k + "_err"] = None if e is None or not math.isfinite(float(e)) else float(e)
         out.append(row)
-    return sorted(out, key=lambda r: (r["method"], r["L"], r["phi"]))
+    return sorted(out, key=lambda r: (r["method"], r["L"], r["phi"], r["F"]))
+
+
+def thinning(rows):
+    """The force sweeps of the table drag_vs_F.csv: the seed means of every (method, L,
+    phi, F) (:func:`seed_means` over all F) and the yield bracket of each (method, L,
+    phi) (:func:`fpd_fv.fit.yield_bracket` over its runs: F_stuck the largest F at which
+    every seed is stuck, F_moving the smallest F above it at which every seed moves)."""
+    means = seed_means(rows, F=None)
+    brackets = {}
+    for key in sorted({(r["method"], r["L"], round(r["phi"], 3)) for r in rows}):
+        runs = [r for r in rows if (r["method"], r["L"], round(r["phi"], 3)) == key]
+        F_stuck, F_moving = yield_bracket(runs)
+        brackets[f"{key[0]}_L{key[1]}_phi{key[2]:.3f}"] = {
+            "F_stuck": F_stuck, "F_moving": F_moving, "n_runs": len(runs),
+            "forces": sorted({r["F"] for r in runs}),
+            "seeds": sorted({r["seed"] for r in runs})}
+    return means, brackets
+
+
+def thinning_figure(means, path):
+    """C_D/C_D^(1) and dV_p/V_p against F per method and L (seed means; stuck points
+    marked along the bottom), figure 7 of the study."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+    marker = {64: "o", 128: "s", 256: "^", 512: "D", 1024: "v"}
+    color = {"fpd": "C0", "rd": "C3"}
+    for (method, L, phi) in sorted({(r["method"], r["L"], round(r["phi"], 2)) for r in means}):
+        sel = sorted((r for r in means if (r["method"], r["L"], round(r["phi"], 2))
+                      == (method, L, phi)), key=lambda r: r["F"])
+        lab = f"{method.upper()} L = {L}, $\\Phi$ = {phi:.2f}"
+        for ax, k in zip(axes, ("C_D_ratio", "dV_over_V")):
+            pts = [r for r in sel if r[k] is not None]
+            if pts:
+                ax.errorbar([r["F"] for r in pts], [r[k] for r in pts],
+                            [r[k + "_err"] or 0.0 for r in pts], fmt=marker.get(L, "o") + "-",
+                            color=color[method], ms=5, lw=0.8, capsize=2,
+                            mfc=color[method] if L != 128 else "none", label=lab)
+        st = [r["F"] for r in sel if r["n_stuck"]]
+        if st:
+            axes[0].plot(st, [0.03] * len(st), "x", color=color[method], ms=8,
+                         transform=axes[0].get_xaxis_transform(), label=f"{lab}: stuck")
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("drag force F")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel(r"$C_D / C_D^{(1)}$")
+    axes[1].set_ylabel(r"$\delta V_p / \bar V_p$")
+    axes[0].legend(fontsize=7)
+    fig.suptitle("force sweeps, probe A; seed means (x: every seed stuck)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 #: the force columns averaged over seeds (fpd_fv.sweep.FORCE_COLUMNS)
@@ -235,6 +295,12 @@ def main(argv=None):
         write_csv(args.data / "drag_vs_phi_forces_seed_means.csv", fmeans,
                   FORCE_MEAN_COLUMNS)
         force_figure(fmeans, (args.docs or args.data) / "force_decomposition.png")
+    sweeps = args.data / "drag_vs_F.csv"
+    if sweeps.is_file():
+        tmeans, brackets = thinning(read_study_csv(sweeps))
+        write_csv(args.data / "drag_vs_F_seed_means.csv", tmeans)
+        write_json_atomic(args.data / "drag_vs_F_yield.json", brackets)
+        thinning_figure(tmeans, (args.docs or args.data) / "drag_vs_F_all.png")
     collapse_figure(points, summary, (args.docs or args.data) / "collapse_by_L.png")
     mobility_figure(points, mobility, (args.docs or args.data) / "collapse_mobility.png")
     for s in summary:

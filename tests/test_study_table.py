@@ -218,3 +218,37 @@ def test_plot_study_force_means_and_figure(tmp_path):
     assert float(two["fluid_force_abs_x_mean_err"]) == pytest.approx(0.05)
     assert float(two["solid_force_x_mean"]) == pytest.approx(-0.68)
     assert means[0]["solid_force_abs_x_mean_err"] == ""
+
+
+def test_plot_study_force_sweeps_seed_means_yield_and_figure(tmp_path):
+    """scripts/plot_study.py with a force-sweep table drag_vs_F.csv: seed means per F,
+    the yield bracket of each sweep (every seed stuck at 0.1; one stuck seed at 0.5
+    makes that point stuck, not moving; both move at 1) and figure 7."""
+    import csv
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    merge_study_csv(tmp_path / "drag_vs_phi.csv", [row(seed=1), row(seed=2, C_D=1100.0)])
+    sweep = [row(method="rd", F=0.1, seed=1, C_D=None, stuck=True),
+             row(method="rd", F=0.1, seed=2, C_D=None, stuck=True),
+             row(method="rd", F=0.5, seed=1, C_D=None, stuck=True),
+             row(method="rd", F=0.5, seed=2, C_D=120.0, dV_over_V=0.5),
+             row(method="rd", F=1.0, seed=1, C_D=80.0, dV_over_V=0.4),
+             row(method="rd", F=1.0, seed=2, C_D=100.0, dV_over_V=0.6)]
+    merge_study_csv(tmp_path / "drag_vs_F.csv", sweep)
+    script = Path(__file__).resolve().parents[1] / "scripts" / "plot_study.py"
+    out = subprocess.run([sys.executable, str(script), "--data", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "drag_vs_F_all.png").stat().st_size > 10000
+    means = {float(m["F"]): m for m in csv.DictReader(open(tmp_path / "drag_vs_F_seed_means.csv"))}
+    assert sorted(means) == [0.1, 0.5, 1.0]
+    assert (means[0.5]["n_stuck"], means[0.5]["C_D_ratio"]) == ("1", "")
+    assert float(means[1.0]["C_D_ratio"]) == pytest.approx(90.0 / 19.5)
+    assert float(means[1.0]["C_D_ratio_err"]) == pytest.approx(10.0 / 19.5)
+    assert float(means[1.0]["dV_over_V"]) == pytest.approx(0.5)
+    y = json.loads((tmp_path / "drag_vs_F_yield.json").read_text())
+    assert y == {"rd_L64_phi0.651": {"F_stuck": 0.1, "F_moving": 1.0, "n_runs": 6,
+                                     "forces": [0.1, 0.5, 1.0], "seeds": [1, 2]}}
