@@ -58,7 +58,7 @@ RATIO_GUESS = {"fpd": ((0.02, 260.0), (0.05, 520.0), (0.1, 700.0), (0.5, 67.0),
                       (0.5, 5.5), (1.0, 4.8), (2.0, 4.2), (5.0, 3.1), (10.0, 3.1))}
 
 
-def guessed_ratio(method, F):
+def guessed_thinning(method, F):
     """C_D / C_D^(1) that :data:`RATIO_GUESS` predicts at force ``F``."""
     Fg, r = np.array(RATIO_GUESS[method]).T
     return float(np.exp(np.interp(np.log(F), np.log(Fg), np.log(r))))
@@ -66,7 +66,7 @@ def guessed_ratio(method, F):
 
 def run_length(method, L, F, travel, t_min, t_max):
     """t_end for ``travel`` box lengths at the guessed drag of the thinning curve."""
-    return travel_t_end(travel, L, F, guessed_ratio(method, F), t_min, t_max)
+    return travel_t_end(travel, L, F, guessed_thinning(method, F), t_min, t_max)
 
 
 def main(argv=None):

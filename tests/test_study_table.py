@@ -91,12 +91,12 @@ def test_fig3_run_lengths_follow_the_guessed_thinning_curve():
     spec.loader.exec_module(fig3)
     for method, table in fig3.RATIO_GUESS.items():
         for (F0, r0), (F1, r1) in zip(table[:-1], table[1:]):
-            assert fig3.guessed_ratio(method, F0) == pytest.approx(r0)
-            mid = fig3.guessed_ratio(method, math.sqrt(F0 * F1))
+            assert fig3.guessed_thinning(method, F0) == pytest.approx(r0)
+            mid = fig3.guessed_thinning(method, math.sqrt(F0 * F1))
             assert min(r0, r1) <= mid <= max(r0, r1)
             assert mid == pytest.approx(math.sqrt(r0 * r1))
-        assert fig3.guessed_ratio(method, table[0][0] / 10) == pytest.approx(table[0][1])
-        assert fig3.guessed_ratio(method, table[-1][0] * 10) == pytest.approx(table[-1][1])
+        assert fig3.guessed_thinning(method, table[0][0] / 10) == pytest.approx(table[0][1])
+        assert fig3.guessed_thinning(method, table[-1][0] * 10) == pytest.approx(table[-1][1])
     # a slower guess means a longer run, in proportion (below the cap)
     t1 = fig3.run_length("rd", 128, 1.0, 2.0, 0.0, math.inf)
     t2 = fig3.run_length("rd", 128, 2.0, 2.0, 0.0, math.inf)
@@ -108,7 +108,7 @@ def test_fig3_run_lengths_follow_the_guessed_thinning_curve():
             if r["method"] == "rd" and r["L"] == 128 and r["seed"] == 1]
     assert len(rows) == len(fig3.RATIO_GUESS["rd"])
     for r in rows:
-        assert fig3.guessed_ratio("rd", r["F"]) == pytest.approx(r["C_D_ratio"], rel=0.03)
+        assert fig3.guessed_thinning("rd", r["F"]) == pytest.approx(r["C_D_ratio"], rel=0.03)
         if 3000.0 < r["t_end"] < 1.5e6:
             assert r["travel_L"] == pytest.approx(1.4 * 3.0 / r["C_D_ratio"], rel=0.15)
 
