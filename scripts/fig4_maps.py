@@ -24,7 +24,9 @@ Times: docs/results.md (2-core machine, two dask workers, Numba warm-up included
 Writes RESULTS/fig4_maps_{method}_L{L}_F{F}.nc (the analyses, CF), RESULTS/fig4_maps.csv
 (the scalars) and RESULTS/fig4_maps.png; with --data DIR the maps, G_u and the
 velocity trace of each run also as a small archive in DIR/maps/
-(fpd_fv.analysis.archive), and the figure also draws the archived runs of both methods
+(fpd_fv.analysis.archive), each run's row in DIR/drag_vs_F.csv (and, at F = 0.5, in
+DIR/drag_vs_phi.csv; the force tables beside them) where the table has no run of that
+case yet, and the figure also draws the archived runs of both methods
 at the chosen sizes and forces (a figure made in parts); with --docs DIR the figure
 as DIR/fig4_maps_L{sizes}.png; the runs in RESULTS/sweep/ (RESULTS: --out, default
 results/fig4_maps[-quick]).
@@ -39,8 +41,9 @@ import sys
 
 import numpy as np
 
-from fpd_fv.sweep import (guessed_ratio, load_sweep, only_sizes, run_study_sweep,
-                          study_arguments, study_out, travel_t_end, write_sweep)
+from fpd_fv.sweep import (FORCE_COLUMNS, guessed_ratio, load_sweep, merge_study_csv,
+                          only_sizes, run_study_sweep, study_arguments, study_out,
+                          study_rows, travel_t_end, write_sweep)
 
 NAME = "fig4_maps"
 
@@ -130,6 +133,18 @@ def main(argv=None):
                         "G_u_lags_travel": res.get("G_u_lags_travel")})
     if args.data is not None and scalars:
         write_summary(args.data / "maps")
+    if args.data is not None and not args.quick:
+        # the runs are study runs at Phi = 0.65: their rows fill in the force-sweep
+        # table (figure 7) and, at the study's F = 0.5, the table of figure 1, where
+        # those tables' own sweeps (scripts fig3 and fig2) have not run the case
+        table = study_rows(out / "sweep")
+        for name, sel in (("drag_vs_F", table),
+                          ("drag_vs_phi", [r for r in table if math.isclose(r["F"], 0.5)])):
+            if sel:
+                n = merge_study_csv(args.data / f"{name}.csv", sel, replace=False)
+                merge_study_csv(args.data / f"{name}_forces.csv", sel, FORCE_COLUMNS,
+                                replace=False)
+                print(f"-> {args.data / name}.csv and {name}_forces.csv ({n} rows)")
     with open(out / f"{NAME}.csv", "w", newline="") as f:
         if scalars:
             w = csv.DictWriter(f, fieldnames=list(scalars[0]), lineterminator="\n")

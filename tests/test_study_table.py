@@ -46,6 +46,13 @@ def test_a_rerun_replaces_its_row_and_others_are_kept(tmp_path):
     assert [(r["method"], r["L"], r["seed"]) for r in rows] == [
         ("fpd", 64, 1), ("fpd", 64, 2), ("fpd", 128, 1), ("rd", 64, 1)]
     assert rows[1]["C_D"] == 1000.0
+    # another script's run of a case the table has: kept out with replace=False, while
+    # a case the table lacks is filled in
+    assert merge_study_csv(p, [row(seed=2, C_D=1200.0), row(seed=3, C_D=800.0)],
+                           replace=False) == 5
+    rows = read_study_csv(p)
+    assert [r["C_D"] for r in rows if r["method"] == "fpd" and r["L"] == 64] == [
+        900.0, 1000.0, 800.0]
 
 
 def test_phi_selection_runs_a_sweep_in_parts():

@@ -244,12 +244,14 @@ def read_study_csv(path) -> list[dict]:
         return [{c: _parse(c, row.get(c, "")) for c in r.fieldnames} for row in r]
 
 
-def merge_study_csv(path, rows, columns=STUDY_COLUMNS) -> int:
+def merge_study_csv(path, rows, columns=STUDY_COLUMNS, replace: bool = True) -> int:
     """Merge ``rows`` (:func:`study_rows`) into the study table at ``path`` with the
     given ``columns`` (:data:`STUDY_COLUMNS`, or :data:`FORCE_COLUMNS` for the force
-    table): a row of the same run (:data:`STUDY_KEY`) is replaced, others are kept;
-    sorted by method, L, F, phi, seed; written atomically.  Returns the number of rows
-    in the table."""
+    table): a row of the same run (:data:`STUDY_KEY`) is replaced (``replace``) or kept
+    (``replace=False``: the rows only fill in runs the table lacks, as for another
+    script's runs of a case the table's own sweep has run), others are kept; sorted by
+    method, L, F, phi, seed; written atomically.  Returns the number of rows in the
+    table."""
     from ..files import write_text_atomic
 
     path = Path(path)
@@ -259,7 +261,7 @@ def merge_study_csv(path, rows, columns=STUDY_COLUMNS) -> int:
         return (r["method"], r["L"], round(r["phi"], 6), r["seed"], round(r["F"], 9))
 
     merged = {key(r): r for r in old}
-    merged.update({key(r): r for r in rows})
+    merged.update({key(r): r for r in rows if replace or key(r) not in merged})
     out = sorted(merged.values(), key=lambda r: (r["method"], r["L"], r["F"], r["phi"],
                                                  r["seed"]))
     if old and set(old[0]) != set(columns):
