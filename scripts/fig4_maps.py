@@ -26,9 +26,9 @@ Writes RESULTS/fig4_maps_{method}_L{L}_F{F}.nc (the analyses, CF), RESULTS/fig4_
 velocity trace of each run also as a small archive in DIR/maps/
 (fpd_fv.analysis.archive), each run's row in DIR/drag_vs_F.csv (and, at F = 0.5, in
 DIR/drag_vs_phi.csv; the force tables beside them) where the table has no run of that
-case yet, and the figure also draws the archived runs of both methods
-at the chosen sizes and forces (a figure made in parts); with --docs DIR the figure
-as DIR/fig4_maps_L{sizes}.png; the runs in RESULTS/sweep/ (RESULTS: --out, default
+case yet, and the figure also draws the archived runs of both methods at the chosen
+sizes and every force of the mode (a figure made in parts); with --docs DIR the
+figure as DIR/fig4_maps_L{sizes}.png; the runs in RESULTS/sweep/ (RESULTS: --out, default
 results/fig4_maps[-quick]).
 """
 from __future__ import annotations
@@ -161,11 +161,11 @@ def main(argv=None):
               r"$G_p$", rf"$G_u$, $\Delta l_p$ = {LAGS[0]} $a_p$",
               rf"$G_u$, $\Delta l_p$ = {LAGS[1]} $a_p$"]
     if args.data is not None and not args.quick:
-        # the figure also shows the archived runs of the same sizes and forces (both
-        # methods), so that a run made in parts draws the whole figure
+        # the figure also shows the archived runs of the same sizes at every force of
+        # the mode (both methods), so that a study made in parts draws the whole figure
         for m in ("fpd", "rd"):
             for L in Ls:
-                for F in Fs:
+                for F in p["F"]:
                     nc = args.data / "maps" / (archive_name(m, L, PHI, F, 1) + ".nc")
                     if (m, L, F) not in ds and nc.is_file():
                         ds[(m, L, F)] = xr.open_dataset(nc)
