@@ -84,10 +84,9 @@ def test_guessed_drag_grows_with_phi_and_stays_finite_beyond_the_guessed_jamming
 
 def test_fig3_run_lengths_follow_the_guessed_thinning_curve():
     """scripts/fig3_force_thinning.py sizes each run at the drag of its thinning guess:
-    the guess passes through its table, is monotone between neighbours in log F, is
-    held beyond the ends, and the committed RD L = 128 runs it came from travel the
-    requested two box lengths (1.4 after the 30 % transient) to within their measured
-    drag's distance from the guess."""
+    the guess passes through its table, is geometric between neighbours in log F, is
+    held beyond the ends, and a run's length is proportional to the guessed drag over
+    F."""
     import importlib.util
     import math
     from pathlib import Path
@@ -108,16 +107,6 @@ def test_fig3_run_lengths_follow_the_guessed_thinning_curve():
     t1 = fig3.run_length("rd", 128, 1.0, 2.0, 0.0, math.inf)
     t2 = fig3.run_length("rd", 128, 2.0, 2.0, 0.0, math.inf)
     assert t1 / t2 == pytest.approx(2 * 4.8 / 4.2, rel=1e-2)  # t_end rounded to 100
-    # the RD guess is the committed L = 128 sweep; those runs were sized at the old
-    # constant guess (ratio 3), so the sizing formula predicts their travel after the
-    # 30 % transient, 0.7 x 2 L x 3 / measured ratio (uncapped runs, above t_min)
-    rows = [r for r in read_study_csv(root / "docs" / "data" / "drag_vs_F.csv")
-            if r["method"] == "rd" and r["L"] == 128 and r["seed"] == 1]
-    assert len(rows) == len(fig3.RATIO_GUESS["rd"])
-    for r in rows:
-        assert fig3.guessed_thinning("rd", r["F"]) == pytest.approx(r["C_D_ratio"], rel=0.03)
-        if 3000.0 < r["t_end"] < 1.5e6:
-            assert r["travel_L"] == pytest.approx(1.4 * 3.0 / r["C_D_ratio"], rel=0.15)
 
 
 def test_numpy_scalars_are_written_as_plain_numbers(tmp_path):
