@@ -9,9 +9,10 @@ RD's.  Phi = 0.65, probe A, F from 0.01 to 10; L = 64 (and 128, 256 in the full 
 point with a stuck seed is stuck, the rule of `fpd_fv fit`), and the yield bracket of
 each method and size (fpd_fv.fit.yield_bracket: the largest F at which every seed is
 stuck, the smallest F above it at which every seed moves) goes to RESULTS/yield.json.
-Each run lasts until the probe has travelled about two box lengths at the drag
-of a guessed thinning curve (RATIO_GUESS; capped at t = 1.5e6); a probe that travels less than stuck_travel a_p, or whose
-mean velocity is not measurably positive, is reported stuck (no C_D).
+Each run lasts until the probe has travelled about two box lengths at the drag of a
+guessed thinning curve (RATIO_GUESS; capped at t = 1.5e6); a probe that travels less
+than stuck_travel a_p, or whose mean velocity is not measurably positive, is reported
+stuck (no C_D).
 
 Units: lattice units (spacing 1, rho = eta_s = 1).
 

@@ -28,8 +28,8 @@ velocity trace of each run also as a small archive in DIR/maps/
 DIR/drag_vs_phi.csv; the force tables beside them) where the table has no run of that
 case yet, and the figure also draws the archived runs of both methods at the chosen
 sizes and every force of the mode (a figure made in parts); with --docs DIR the
-figure as DIR/fig4_maps_L{sizes}.png; the runs in RESULTS/sweep/ (RESULTS: --out, default
-results/fig4_maps[-quick]).
+figure as DIR/fig4_maps_L{sizes}.png; the runs in RESULTS/sweep/ (RESULTS: --out,
+default results/fig4_maps[-quick]).
 """
 from __future__ import annotations
 
@@ -203,8 +203,9 @@ def main(argv=None):
                 if kw["cmap"] == "RdBu_r":
                     # the 99.5th percentile of |v|: the few contact bins saturate
                     # instead of whitening the rest of the map
-                    lim = float(np.nanpercentile(np.abs(v), 99.5)) if np.isfinite(v).any() else 1.0
-                    kw.update(vmin=-(lim or 1.0), vmax=lim or 1.0)
+                    lim = (float(np.nanpercentile(np.abs(v), 99.5))
+                           if np.isfinite(v).any() else 1.0) or 1.0
+                    kw.update(vmin=-lim, vmax=lim)
                 im = ax.pcolormesh(x, y, v, shading="auto", **kw)
             else:
                 if "flow_u" not in d:

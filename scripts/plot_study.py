@@ -16,8 +16,8 @@ figure force_decomposition.png: the fluid and solid force on the probe, <|F_x|>/
 against Phi per method and L.  Where the force-sweep table drag_vs_F.csv is there
 (scripts/fig3_force_thinning.py --data), its seed means per (method, L, Phi, F) go to
 drag_vs_F_seed_means.csv, the yield bracket of each sweep to drag_vs_F_yield.json and
-the figure drag_vs_F_all.png (C_D/C_D^(1) and dV_p/V_p against F).  The collapse moves each point to the requested Phi
-along the divergence law of fpd_fv.sweep.DRAG_GUESS (the L = 64 fits).
+the figure drag_vs_F_all.png (C_D/C_D^(1) and dV_p/V_p against F).  The collapse
+moves each point to the requested Phi along the divergence law of fpd_fv.sweep.DRAG_GUESS (the L = 64 fits).
 
 Run:   python scripts/plot_study.py [--data docs/data] [--docs docs/figures]
 """
@@ -41,7 +41,8 @@ COLUMNS = ("method", "L", "phi", "F", "n_runs", "n_stuck", "n_not_converged", "C
 
 
 def seed_means(rows, F=0.5):
-    """One row per (method, L, phi) at drive F: C_D/C_D^(1) and dV_p/V_p as the seed
+    """One row per (method, L, phi) at drive F (every F: one row per (method, L, phi, F)
+    with ``F=None``): C_D/C_D^(1) and dV_p/V_p as the seed
     mean with the seed-to-seed standard error (:func:`fpd_fv.fit.combine_seeds`, the
     rule `fpd_fv fit` uses: a point with a stuck seed is stuck and has no mean); for a
     single run, its own statistical error of C_D/C_D^(1) (C_D_err / C_D1) and none for
@@ -91,6 +92,7 @@ def thinning_figure(means, path):
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
     marker = {64: "o", 128: "s", 256: "^", 512: "D", 1024: "v"}
+    line = {64: "-", 128: ":", 256: "--"}
     color = {"fpd": "C0", "rd": "C3"}
     for (method, L, phi) in sorted({(r["method"], r["L"], round(r["phi"], 2)) for r in means}):
         sel = sorted((r for r in means if (r["method"], r["L"], round(r["phi"], 2))
@@ -100,9 +102,9 @@ def thinning_figure(means, path):
             pts = [r for r in sel if r[k] is not None]
             if pts:
                 ax.errorbar([r["F"] for r in pts], [r[k] for r in pts],
-                            [r[k + "_err"] or 0.0 for r in pts], fmt=marker.get(L, "o") + "-",
-                            color=color[method], ms=5, lw=0.8, capsize=2,
-                            mfc=color[method] if L != 128 else "none", label=lab)
+                            [r[k + "_err"] or 0.0 for r in pts],
+                            fmt=marker.get(L, "o") + line.get(L, "-"), color=color[method],
+                            ms=5, lw=0.8, capsize=2, label=lab)
         st = [r["F"] for r in sel if r["n_stuck"]]
         if st:
             axes[0].plot(st, [0.03] * len(st), "x", color=color[method], ms=8,
