@@ -19,6 +19,18 @@ def row(method="fpd", L=64, phi=0.6509, seed=1, F=0.5, C_D=900.0, stuck=False, *
     return r
 
 
+def run_plot_study(data):
+    """Run scripts/plot_study.py on the tables in ``data``; it must succeed."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "plot_study.py"
+    out = subprocess.run([sys.executable, str(script), "--data", str(data)],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+
+
 def test_header_is_exactly_the_agreed_columns(tmp_path):
     p = tmp_path / "drag_vs_phi.csv"
     merge_study_csv(p, [row()])
@@ -126,19 +138,13 @@ def test_plot_study_seed_means_and_figure(tmp_path):
     seed-to-seed error), the collapse table and the figures, from the table alone."""
     import csv
     import math
-    import subprocess
-    import sys
-    from pathlib import Path
 
     rows = [row(seed=1, C_D=900.0, dV_over_V=0.5), row(seed=2, C_D=1100.0, dV_over_V=0.7),
             row(phi=0.6, seed=1, C_D=500.0), row(phi=0.6, seed=2, C_D=None, stuck=True),
             row(method="rd", seed=1, C_D=80.0, converged=False),
             row(L=128, seed=1, C_D=700.0)]
     merge_study_csv(tmp_path / "drag_vs_phi.csv", rows)
-    script = Path(__file__).resolve().parents[1] / "scripts" / "plot_study.py"
-    out = subprocess.run([sys.executable, str(script), "--data", str(tmp_path)],
-                         capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr
+    run_plot_study(tmp_path)
     assert (tmp_path / "drag_vs_phi_all.png").stat().st_size > 10000
     assert (tmp_path / "collapse_by_L.png").stat().st_size > 10000
 
@@ -191,9 +197,6 @@ def test_plot_study_force_means_and_figure(tmp_path):
     """scripts/plot_study.py with a force table beside the study table: seed means of
     the forces with the seed-to-seed error, and the force figure."""
     import csv
-    import subprocess
-    import sys
-    from pathlib import Path
 
     from fpd_fv.sweep import FORCE_COLUMNS
 
@@ -202,10 +205,7 @@ def test_plot_study_force_means_and_figure(tmp_path):
                     [force_row(seed=1, fluid=-0.25, solid=-0.73),
                      force_row(seed=2, fluid=-0.35, solid=-0.63),
                      force_row(phi=0.3, fluid=-0.9, solid=-0.08)], FORCE_COLUMNS)
-    script = Path(__file__).resolve().parents[1] / "scripts" / "plot_study.py"
-    out = subprocess.run([sys.executable, str(script), "--data", str(tmp_path)],
-                         capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr
+    run_plot_study(tmp_path)
     assert (tmp_path / "force_decomposition.png").stat().st_size > 10000
     means = list(csv.DictReader(open(tmp_path / "drag_vs_phi_forces_seed_means.csv")))
     assert [(m["phi"], m["n_runs"]) for m in means] == [("0.3", "1"), ("0.6509", "2")]
@@ -222,9 +222,6 @@ def test_plot_study_force_sweeps_seed_means_yield_and_figure(tmp_path):
     makes that point stuck, not moving; both move at 1) and figure 7."""
     import csv
     import json
-    import subprocess
-    import sys
-    from pathlib import Path
 
     merge_study_csv(tmp_path / "drag_vs_phi.csv", [row(seed=1), row(seed=2, C_D=1100.0)])
     sweep = [row(method="rd", F=0.1, seed=1, C_D=None, stuck=True),
@@ -234,10 +231,7 @@ def test_plot_study_force_sweeps_seed_means_yield_and_figure(tmp_path):
              row(method="rd", F=1.0, seed=1, C_D=80.0, dV_over_V=0.4),
              row(method="rd", F=1.0, seed=2, C_D=100.0, dV_over_V=0.6)]
     merge_study_csv(tmp_path / "drag_vs_F.csv", sweep)
-    script = Path(__file__).resolve().parents[1] / "scripts" / "plot_study.py"
-    out = subprocess.run([sys.executable, str(script), "--data", str(tmp_path)],
-                         capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr
+    run_plot_study(tmp_path)
     assert (tmp_path / "drag_vs_F_all.png").stat().st_size > 10000
     means = {float(m["F"]): m for m in csv.DictReader(open(tmp_path / "drag_vs_F_seed_means.csv"))}
     assert sorted(means) == [0.1, 0.5, 1.0]
