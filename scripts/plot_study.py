@@ -105,10 +105,23 @@ def thinning_figure(means, path):
                             [r[k + "_err"] or 0.0 for r in pts],
                             fmt=marker.get(L, "o") + line.get(L, "-"), color=color[method],
                             ms=5, lw=0.8, capsize=2, label=lab)
-        st = [r["F"] for r in sel if r["n_stuck"]]
-        if st:
-            axes[0].plot(st, [0.03] * len(st), "x", color=color[method], ms=8,
-                         transform=axes[0].get_xaxis_transform(), label=f"{lab}: stuck")
+        # a point with a stuck seed has no seed mean: x where every seed is stuck,
+        # + where some are, with the count beside it
+        every = [r["F"] for r in sel if r["n_stuck"] and r["n_stuck"] == r["n_runs"]]
+        some = [r for r in sel if 0 < r["n_stuck"] < r["n_runs"]]
+        if every:
+            axes[0].plot(every, [0.03] * len(every), "x", color=color[method], ms=8,
+                         transform=axes[0].get_xaxis_transform(),
+                         label=f"{lab}: every seed stuck")
+        if some:
+            axes[0].plot([r["F"] for r in some], [0.03] * len(some), "+",
+                         color=color[method], ms=9, transform=axes[0].get_xaxis_transform(),
+                         label=f"{lab}: some seeds stuck")
+            for r in some:
+                axes[0].annotate(f"{r['n_stuck']}/{r['n_runs']}", (r["F"], 0.03),
+                                 xycoords=axes[0].get_xaxis_transform(),
+                                 xytext=(4, 4), textcoords="offset points",
+                                 fontsize=7, color=color[method])
     for ax in axes:
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -117,7 +130,8 @@ def thinning_figure(means, path):
     axes[0].set_ylabel(r"$C_D / C_D^{(1)}$")
     axes[1].set_ylabel(r"$\delta V_p / \bar V_p$")
     axes[0].legend(fontsize=7)
-    fig.suptitle("force sweeps, probe A; seed means (x: every seed stuck)", fontsize=10)
+    fig.suptitle("force sweeps, probe A; seed means (x: every seed stuck; +: k of n stuck, "
+                 "no mean)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
