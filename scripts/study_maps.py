@@ -16,7 +16,10 @@ the contact shell (SHELL, in probe radii) in front of, beside and behind the pro
 
 Run:   python scripts/study_maps.py SWEEP_DIR [SWEEP_DIR ...] [--L 256] [--phi 0.3 0.65]
                                    [--methods fpd] [--data docs/data] [--docs docs/figures]
-                                   [--traces NAME]
+                                   [--traces NAME [--archived NC ...]]
+
+``--archived`` adds runs kept earlier (files of DATA/maps/) to the trace figure, so
+that one figure can hold runs of several sweeps; with no SWEEP_DIR only those are drawn.
 """
 from __future__ import annotations
 
@@ -161,7 +164,7 @@ def trace_figure(ncs, png: Path, span=200.0) -> None:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("sweep", type=Path, nargs="+",
+    ap.add_argument("sweep", type=Path, nargs="*",
                     help="study sweep directories (.../sweep)")
     ap.add_argument("--L", type=int, nargs="+", default=None)
     ap.add_argument("--phi", type=float, nargs="+", default=None,
@@ -173,13 +176,20 @@ def main(argv=None):
                     help="folder of the figures (default: DATA/maps)")
     ap.add_argument("--traces", default=None, metavar="NAME",
                     help="also draw the velocity traces of these runs as DOCS/NAME.png")
+    ap.add_argument("--archived", type=Path, nargs="+", default=[], metavar="NC",
+                    help="archived runs (DATA/maps/*.nc) to add to the trace figure")
     args = ap.parse_args(argv)
+    if not args.sweep and not (args.traces and args.archived):
+        ap.error("give SWEEP_DIR, or --traces NAME with --archived NC ...")
+    missing = [nc for nc in args.archived if not nc.is_file()]
+    if missing:
+        ap.error(f"--archived: no such file: {', '.join(map(str, missing))}")
     from fpd_fv.analysis import analyze
     from fpd_fv.config import load_case
 
     pts = [p for sd in args.sweep
            for p in finished_points(sd, args.L, args.phi, args.methods)]
-    if not pts:
+    if args.sweep and not pts:
         print("no finished point matches")
         return 1
     figs = args.docs or args.data / "maps"
@@ -203,9 +213,11 @@ def main(argv=None):
         kept.append(dest)
         print(f"-> {dest} ({dest.stat().st_size / 1e3:.0f} kB)")
     if args.traces:
-        trace_figure(kept, figs / f"{args.traces}.png")
+        trace_figure(kept + [nc for nc in args.archived if nc not in kept],
+                     figs / f"{args.traces}.png")
         print(f"-> {figs / args.traces}.png")
-    print(f"-> {write_summary(args.data / 'maps')}")
+    if kept:
+        print(f"-> {write_summary(args.data / 'maps')}")
     return 0
 
 

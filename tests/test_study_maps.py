@@ -91,3 +91,27 @@ def test_shell_summary_reads_fore_aft_contrast(tmp_path):
 def test_archive_name_carries_every_parameter_of_the_run():
     assert archive.archive_name("fpd", 256, 0.65, 1.5, 2) == "fpd_L256_phi0.650_F1.5_seed2"
     assert archive.archive_name("rd", 128, 0.6999, 0.5, 1) == "rd_L128_phi0.700_F0.5_seed1"
+
+
+def test_trace_figure_of_archived_runs_only(tmp_path, capsys):
+    """``--traces NAME --archived NC ...`` draws runs kept earlier with no sweep to
+    analyse, leaves maps_summary.csv alone, and names a missing file in its error."""
+    import pytest
+
+    mod = _script()
+    _analysis(tmp_path / "analysis.nc")
+    maps = tmp_path / "data" / "maps"
+    for name in ("fpd_a", "rd_b"):
+        archive.keep_maps(tmp_path / "analysis.nc", maps / f"{name}.nc")
+    rc = mod.main(["--data", str(tmp_path / "data"), "--docs", str(tmp_path / "figs"),
+                   "--traces", "tr", "--archived", str(maps / "fpd_a.nc"),
+                   str(maps / "rd_b.nc")])
+    assert rc == 0
+    assert (tmp_path / "figs" / "tr.png").stat().st_size > 10000
+    assert not (maps / "maps_summary.csv").exists()
+    with pytest.raises(SystemExit) as e:
+        mod.main(["--traces", "tr", "--archived", str(maps / "nope.nc")])
+    assert e.value.code == 2 and "nope.nc" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        mod.main([])
+    assert e.value.code == 2
