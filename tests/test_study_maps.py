@@ -5,6 +5,7 @@ import importlib.util
 from pathlib import Path
 
 import numpy as np
+import pytest
 import xarray as xr
 
 from fpd_fv.analysis import archive
@@ -96,8 +97,6 @@ def test_archive_name_carries_every_parameter_of_the_run():
 def test_trace_figure_of_archived_runs_only(tmp_path, capsys):
     """``--traces NAME --archived NC ...`` draws runs kept earlier with no sweep to
     analyse, leaves maps_summary.csv alone, and names a missing file in its error."""
-    import pytest
-
     mod = _script()
     _analysis(tmp_path / "analysis.nc")
     maps = tmp_path / "data" / "maps"
