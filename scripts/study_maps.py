@@ -18,13 +18,16 @@ Run:   python scripts/study_maps.py SWEEP_DIR [SWEEP_DIR ...] [--L 256] [--phi 0
                                    [--methods fpd] [--data docs/data] [--docs docs/figures]
                                    [--traces NAME [--archived NC ...]]
 
-``--archived`` adds runs kept earlier (files of DATA/maps/) to the trace figure, so
-that one figure can hold runs of several sweeps; with no SWEEP_DIR only those are drawn.
+``--archived`` takes runs kept earlier (files of DATA/maps/, named by
+``archive_name``) as if just analysed: their figures are drawn again and they join the
+trace figure, so that one figure can hold runs of several sweeps; with no SWEEP_DIR
+only those are drawn.
 """
 from __future__ import annotations
 
 import argparse
 import math
+import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -33,6 +36,10 @@ import numpy as np
 
 from fpd_fv.analysis.archive import archive_name, keep_maps, write_summary
 from fpd_fv.sweep import finished_points
+
+# the file names of fpd_fv.analysis.archive.archive_name
+ARCHIVE_NAME = re.compile(r"(?P<method>[a-z]+)_L(?P<L>\d+)_phi(?P<phi>[0-9.]+)"
+                          r"_F(?P<F>[0-9.e+-]+)_seed(?P<seed>\d+)")
 
 def _finish(fig, axes, title, png: Path, ring: str) -> None:
     """The probe's outline (dashed, colour ``ring``), equal axes in a_p, the title;
@@ -177,10 +184,11 @@ def main(argv=None):
     ap.add_argument("--traces", default=None, metavar="NAME",
                     help="also draw the velocity traces of these runs as DOCS/NAME.png")
     ap.add_argument("--archived", type=Path, nargs="+", default=[], metavar="NC",
-                    help="archived runs (DATA/maps/*.nc) to add to the trace figure")
+                    help="runs kept earlier (DATA/maps/*.nc): their figures again, and "
+                         "they join the trace figure")
     args = ap.parse_args(argv)
-    if not args.sweep and not (args.traces and args.archived):
-        ap.error("give SWEEP_DIR, or --traces NAME with --archived NC ...")
+    if not args.sweep and not args.archived:
+        ap.error("give SWEEP_DIR, or --archived NC ...")
     missing = [nc for nc in args.archived if not nc.is_file()]
     if missing:
         ap.error(f"--archived: no such file: {', '.join(map(str, missing))}")
@@ -212,6 +220,16 @@ def main(argv=None):
         density_figure(dest, figs / f"density_{name}.png", label=label)
         kept.append(dest)
         print(f"-> {dest} ({dest.stat().st_size / 1e3:.0f} kB)")
+    for nc in args.archived:
+        m = ARCHIVE_NAME.fullmatch(nc.stem)
+        if m is None:
+            ap.error(f"--archived {nc}: not a name of archive_name "
+                     "(METHOD_L256_phi0.650_F0.5_seed1.nc)")
+        label = (f"{m['method'].upper()}, L = {m['L']}, Phi = {float(m['phi']):g} "
+                 f"(requested), F = {m['F']}, seed {m['seed']}")
+        if m["method"] == "fpd":
+            flow_figure(nc, figs / f"mean_flow_{nc.stem}.png", label=label)
+        density_figure(nc, figs / f"density_{nc.stem}.png", label=label)
     if args.traces:
         trace_figure(kept + [nc for nc in args.archived if nc not in kept],
                      figs / f"{args.traces}.png")

@@ -95,22 +95,31 @@ def test_archive_name_carries_every_parameter_of_the_run():
 
 
 def test_trace_figure_of_archived_runs_only(tmp_path, capsys):
-    """``--traces NAME --archived NC ...`` draws runs kept earlier with no sweep to
-    analyse, leaves maps_summary.csv alone, and names a missing file in its error."""
+    """``--archived NC ...`` draws the figures of runs kept earlier, and with
+    ``--traces NAME`` their traces, with no sweep to analyse; it leaves maps_summary.csv
+    alone and names a missing or misnamed file in its error."""
     mod = _script()
     _analysis(tmp_path / "analysis.nc")
     maps = tmp_path / "data" / "maps"
-    for name in ("fpd_a", "rd_b"):
+    names = ("fpd_L32_phi0.650_F0.5_seed1", "rd_L32_phi0.700_F1.5_seed2")
+    for name in names:
         archive.keep_maps(tmp_path / "analysis.nc", maps / f"{name}.nc")
     rc = mod.main(["--data", str(tmp_path / "data"), "--docs", str(tmp_path / "figs"),
-                   "--traces", "tr", "--archived", str(maps / "fpd_a.nc"),
-                   str(maps / "rd_b.nc")])
+                   "--traces", "tr", "--archived", *(str(maps / f"{n}.nc") for n in names)])
     assert rc == 0
-    assert (tmp_path / "figs" / "tr.png").stat().st_size > 10000
+    figs = tmp_path / "figs"
+    assert sorted(p.name for p in figs.iterdir()) == sorted(
+        ["tr.png", f"mean_flow_{names[0]}.png", f"density_{names[0]}.png",
+         f"density_{names[1]}.png"])  # the mean flow is drawn for FPD runs only
+    assert (figs / "tr.png").stat().st_size > 10000
     assert not (maps / "maps_summary.csv").exists()
     with pytest.raises(SystemExit) as e:
         mod.main(["--traces", "tr", "--archived", str(maps / "nope.nc")])
     assert e.value.code == 2 and "nope.nc" in capsys.readouterr().err
+    archive.keep_maps(tmp_path / "analysis.nc", maps / "other.nc")
+    with pytest.raises(SystemExit) as e:
+        mod.main(["--archived", str(maps / "other.nc")])
+    assert e.value.code == 2 and "archive_name" in capsys.readouterr().err
     with pytest.raises(SystemExit) as e:
         mod.main([])
     assert e.value.code == 2
