@@ -107,7 +107,7 @@ def thinning_figure(means, path):
                             ms=5, lw=0.8, capsize=2, label=lab)
         # a point with a stuck seed has no seed mean: x where every seed is stuck,
         # + where some are, with the count beside it
-        every = [r["F"] for r in sel if r["n_stuck"] and r["n_stuck"] == r["n_runs"]]
+        every = [r["F"] for r in sel if r["n_stuck"] == r["n_runs"]]
         some = [r for r in sel if 0 < r["n_stuck"] < r["n_runs"]]
         if every:
             axes[0].plot(every, [0.03] * len(every), "x", color=color[method], ms=8,

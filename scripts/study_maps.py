@@ -27,19 +27,16 @@ from __future__ import annotations
 
 import argparse
 import math
-import re
 import shutil
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from fpd_fv.analysis.archive import archive_name, keep_maps, write_summary
+from fpd_fv.analysis.archive import (archive_name, keep_maps, parse_archive_name,
+                                     write_summary)
 from fpd_fv.sweep import finished_points
 
-# the file names of fpd_fv.analysis.archive.archive_name
-ARCHIVE_NAME = re.compile(r"(?P<method>[a-z]+)_L(?P<L>\d+)_phi(?P<phi>[0-9.]+)"
-                          r"_F(?P<F>[0-9.e+-]+)_seed(?P<seed>\d+)")
 
 def _finish(fig, axes, title, png: Path, ring: str) -> None:
     """The probe's outline (dashed, colour ``ring``), equal axes in a_p, the title;
@@ -169,6 +166,17 @@ def trace_figure(ncs, png: Path, span=200.0) -> None:
     plt.close(fig)
 
 
+def run_figures(nc: Path, params, figs: Path) -> None:
+    """The figures of one kept run: its mean flow (FPD) and its density and G_p;
+    ``params`` = (method, L, phi requested, F, seed)."""
+    method, L, phi, F, seed = params
+    label = (f"{method.upper()}, L = {L}, Phi = {phi:g} (requested), F = {F:g}, "
+             f"seed {seed}")
+    if method == "fpd":
+        flow_figure(nc, figs / f"mean_flow_{nc.stem}.png", label=label)
+    density_figure(nc, figs / f"density_{nc.stem}.png", label=label)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("sweep", type=Path, nargs="*",
@@ -192,6 +200,11 @@ def main(argv=None):
     missing = [nc for nc in args.archived if not nc.is_file()]
     if missing:
         ap.error(f"--archived: no such file: {', '.join(map(str, missing))}")
+    archived = {nc: parse_archive_name(nc.stem) for nc in args.archived}
+    for nc, params in archived.items():
+        if params is None:
+            ap.error(f"--archived {nc}: not a name of archive_name "
+                     "(METHOD_L256_phi0.650_F0.5_seed1.nc)")
     from fpd_fv.analysis import analyze
     from fpd_fv.config import load_case
 
@@ -213,23 +226,12 @@ def main(argv=None):
             analyze(work, figures=False)
             dest = args.data / "maps" / f"{name}.nc"
             keep_maps(work / "output" / "analysis.nc", dest)
-        label = (f"{case.method.upper()}, L = {case.system.L}, Phi = {case.system.phi:g} "
-                 f"(requested), F = {case.drive.F:g}, seed {case.system.seed}")
-        if case.method == "fpd":
-            flow_figure(dest, figs / f"mean_flow_{name}.png", label=label)
-        density_figure(dest, figs / f"density_{name}.png", label=label)
+        run_figures(dest, (case.method, case.system.L, case.system.phi, case.drive.F,
+                           case.system.seed), figs)
         kept.append(dest)
         print(f"-> {dest} ({dest.stat().st_size / 1e3:.0f} kB)")
-    for nc in args.archived:
-        m = ARCHIVE_NAME.fullmatch(nc.stem)
-        if m is None:
-            ap.error(f"--archived {nc}: not a name of archive_name "
-                     "(METHOD_L256_phi0.650_F0.5_seed1.nc)")
-        label = (f"{m['method'].upper()}, L = {m['L']}, Phi = {float(m['phi']):g} "
-                 f"(requested), F = {m['F']}, seed {m['seed']}")
-        if m["method"] == "fpd":
-            flow_figure(nc, figs / f"mean_flow_{nc.stem}.png", label=label)
-        density_figure(nc, figs / f"density_{nc.stem}.png", label=label)
+    for nc, params in archived.items():
+        run_figures(nc, params, figs)
     if args.traces:
         trace_figure(kept + [nc for nc in args.archived if nc not in kept],
                      figs / f"{args.traces}.png")

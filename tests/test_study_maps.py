@@ -123,3 +123,11 @@ def test_trace_figure_of_archived_runs_only(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         mod.main([])
     assert e.value.code == 2
+
+
+def test_parse_archive_name_inverts_archive_name():
+    for params in (("fpd", 256, 0.65, 1.5, 2), ("rd", 128, 0.7, 0.5, 1),
+                   ("fpd", 64, 0.1, 0.01, 3)):
+        assert archive.parse_archive_name(archive.archive_name(*params)) == params
+    assert archive.parse_archive_name("other") is None
+    assert archive.parse_archive_name("fpd_L256_phi0.650_F0.5") is None  # no seed

@@ -8,6 +8,7 @@ with ``maps_summary.csv`` beside them (:func:`write_summary`).
 """
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +36,19 @@ SUMMARY_SCALARS = ("C_D", "C_D_err", "C_D_ratio", "dV_over_V", "tau_p", "probe_t
 def archive_name(method: str, L: int, phi: float, F: float, seed: int) -> str:
     """``{method}_L{L}_phi{phi:.3f}_F{F:g}_seed{seed}`` (phi: the requested fraction)."""
     return f"{method}_L{int(L)}_phi{float(phi):.3f}_F{float(F):g}_seed{int(seed)}"
+
+
+_ARCHIVE_NAME = re.compile(r"(?P<method>[a-z]+)_L(?P<L>\d+)_phi(?P<phi>[0-9.]+)"
+                           r"_F(?P<F>[0-9.e+-]+)_seed(?P<seed>\d+)")
+
+
+def parse_archive_name(stem: str):
+    """The parameters of an :func:`archive_name` (method, L, phi, F, seed), or None
+    for a name it does not make."""
+    m = _ARCHIVE_NAME.fullmatch(stem)
+    if m is None:
+        return None
+    return (m["method"], int(m["L"]), float(m["phi"]), float(m["F"]), int(m["seed"]))
 
 
 def keep_maps(analysis_nc, dest) -> None:
