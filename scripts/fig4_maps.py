@@ -58,8 +58,8 @@ TRAVEL, T_MAX = 5.0, 1.5e6
 A_PROBE = 8.96
 
 
-def full_t_end(method, L, F):
-    return travel_t_end(TRAVEL, L, F, guessed_ratio(method, PHI), t_max=T_MAX, digits=-3)
+def full_t_end(method, L, F, travel=TRAVEL):
+    return travel_t_end(travel, L, F, guessed_ratio(method, PHI), t_max=T_MAX, digits=-3)
 
 
 def output_every(method, L, F, t_end):
@@ -77,7 +77,15 @@ def main(argv=None):
                     help="run only these forces of the mode's list")
     ap.add_argument("--methods", nargs="+", choices=("fpd", "rd"), default=["fpd", "rd"],
                     help="run only these methods")
+    ap.add_argument("--travel", type=float, default=TRAVEL, metavar="N",
+                    help=f"box lengths of travel a run is sized for at the guessed drag "
+                         f"(default {TRAVEL:g}; t_end capped at {T_MAX:g}). A finished run "
+                         f"given a larger N is extended from its checkpoint; the output "
+                         f"cadence stays that of the default travel")
     args = ap.parse_args(argv)
+    if not args.travel > 0:
+        print(f"error: --travel {args.travel:g}: a number of box lengths > 0", file=sys.stderr)
+        return 2
     out = study_out(args, f"results/{NAME}")
     p = QUICK if args.quick else FULL
     Ls = only_sizes(p["L"], args)
@@ -96,8 +104,11 @@ def main(argv=None):
     for m in args.methods:
         for L in Ls:
             for F in Fs:
-                t_end = p["t_end"] if args.quick else full_t_end(m, L, F)
-                pe, fe = (10.0, 0.0) if args.quick else output_every(m, L, F, t_end)
+                t_end = p["t_end"] if args.quick else full_t_end(m, L, F, args.travel)
+                # the cadence is the default travel's, whatever --travel: a run extended
+                # from its checkpoint must keep the case it was started with
+                pe, fe = (10.0, 0.0) if args.quick else output_every(m, L, F,
+                                                                     full_t_end(m, L, F))
                 points.append({"method": m, "L": L, "F": F, "run.t_end": t_end,
                                "output.particles_every": pe, "output.fields_every": fe})
     write_sweep(out / "sweep", base, points=points, dims=["method", "L", "F"],

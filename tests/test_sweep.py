@@ -313,6 +313,38 @@ def test_interrupted_sweep_resumes_to_the_same_results(reference, tmp_path):
     _same_results(summaries(root), summaries(ref_root))
 
 
+def test_raised_t_end_extends_finished_points_to_the_same_results(reference, tmp_path):
+    """Raising [run] t_end in sweep.toml carries finished points on from their
+    checkpoints (status "extend"), to the results of the runs made in one go; lowering
+    it is refused as a conflict, and the other keys still conflict as before."""
+    ref_root, _, _ = reference
+    root = make_sweep(tmp_path / "sweep", SWEEP.replace("t_end = 1200.0", "t_end = 600.0"))
+    assert run_sweep(root, n_workers=2, stream=None).count("done") == 4
+    assert {point_status(root / n) for n in NAMES} == {"finished"}
+    (root / "sweep.toml").write_text(SWEEP)
+    said = []
+    assert set(prepare(load_sweep(root), log=said.append).values()) == {"extend"}
+    assert any("t_end raised from 600 to 1200" in m for m in said), said
+    assert {point_status(root / n) for n in NAMES} == {"extend"}
+    res = run_sweep(root, n_workers=2, stream=None)
+    assert res.ok and res.count("done") == 4
+    assert all(res.results[n]["resumed"] for n in NAMES)
+    assert "4 to run (4 resume or extend from a checkpoint)" in (root / "sweep.log").read_text()
+    assert "resumed from checkpoint at step 1200" in (root / NAMES[0] / "output" /
+                                                       "run.log").read_text()
+    _same_results(summaries(root), summaries(ref_root))
+    assert {point_status(root / n) for n in NAMES} == {"finished"}
+
+    (root / "sweep.toml").write_text(SWEEP.replace("t_end = 1200.0", "t_end = 900.0"))
+    st = prepare(load_sweep(root))
+    assert all(v.startswith("conflict") and "t_end lowered" in v for v in st.values()), st
+    (root / "sweep.toml").write_text(SWEEP.replace("t_end = 1200.0", "t_end = 2400.0")
+                                     .replace("dt = 0.5", "dt = 0.25"))
+    st = prepare(load_sweep(root))
+    assert all(v.startswith("conflict") and "lowered" not in v for v in st.values()), st
+    assert {point_status(root / n) for n in NAMES} == {"finished"}  # nothing rewritten
+
+
 def test_worker_killed_mid_point_loses_nothing(reference, tmp_path):
     ref_root, _, _ = reference
     root = make_sweep(tmp_path / "sweep")

@@ -44,7 +44,10 @@ thing as a case run by hand)::
 Running: each point is one dask task that runs its case through the case-directory
 protocol that ``fpd_fv CASE_DIR`` uses (:func:`fpd_fv.rundir.run_case_dir`): a point whose ``output/summary.json`` exists is
 finished and skipped, a point with a checkpoint resumes from it, a point that fails
-records ``failed.json`` and the others go on.  Finished work lives on disk, so a worker
+records ``failed.json`` and the others go on.  Raising ``[run] t_end`` in sweep.toml
+(and nothing else but ``progress_every`` / ``log_every``) extends finished points from
+their checkpoints, as ``fpd_fv CASE_DIR`` does; any other change to a point that has a
+directory is refused as a conflict (move the directory away to rerun it).  Finished work lives on disk, so a worker
 that dies loses nothing but the steps since its point's last checkpoint (``[output]
 checkpoint_every``, wall seconds); dask reruns its task elsewhere, which resumes.
 Before any point runs, every worker runs a tiny case of each kind in the sweep so that

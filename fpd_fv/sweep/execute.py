@@ -91,10 +91,10 @@ def run_sweep(sweep_dir, client=None, scheduler: str | None = None,
             results[p.name] = {"name": p.name, "status": "failed", "error": st[10:]}
         else:
             todo.append(p)
-    n_part = sum(status[p.name] == "partial" for p in todo)
+    n_part = sum(status[p.name] in ("partial", "extend") for p in todo)
     log(f"{len(sweep.points)} points over ({', '.join(sweep.dims)}): "
         f"{len(sweep.points) - len(todo)} finished or refused, {len(todo)} to run "
-        f"({n_part} resume from a checkpoint)")
+        f"({n_part} resume or extend from a checkpoint)")
     for name, r in results.items():
         if r["status"] == "failed":
             log(f"{name}: refused: {r['error']}")

@@ -11,7 +11,7 @@ from pathlib import Path
 from ..errors import EXIT_FAILED
 from ..files import utc_now, write_text_atomic
 from ..rundir import OUTPUT_DIR, SUMMARY_FILE, run_case_dir
-from .points import FAILED_FILE
+from .points import FAILED_FILE, point_status
 
 __all__ = ["run_point"]
 
@@ -31,7 +31,7 @@ def run_point(point_dir: str) -> dict:
     res = {"name": d.name, "status": None, "error": None, "exit_code": None,
            "wall": 0.0, "resumed": False, "host": socket.gethostname(), "pid": os.getpid()}
     summary = d / OUTPUT_DIR / SUMMARY_FILE
-    if summary.exists():
+    if point_status(d) == "finished":
         return _with_summary(res, summary, "skipped")
     res["resumed"] = any((d / OUTPUT_DIR).glob("checkpoint*.npz"))
     t0 = time.perf_counter()
