@@ -365,6 +365,41 @@ def test_travel_windows_give_the_drag_of_each_stretch_of_travel():
     assert travel_windows(t[:3], x[:3], F_eff, L)[4].size == 0
 
 
+def test_drag_after_a_travel_and_window_fluctuations_are_exact_for_known_motion():
+    """time_at_travel finds where a piecewise-linear probe reaches a travel exactly;
+    steady_drag cut there gives the drag of the second stretch alone; and
+    window_dV_over_V of x = V t + A sin(w t) over whole periods is A w / (sqrt(2) V),
+    the rms of the velocity's oscillation over its mean."""
+    import numpy as np
+
+    from fpd_fv.analysis.drag import steady_drag, time_at_travel, window_dV_over_V
+
+    L, F_eff = 64.0, 0.5
+    t1 = 1.5 * L / 1e-3
+    t = np.sort(np.concatenate([np.linspace(0.0, 3.0e5, 977), [t1]]))
+    x = np.where(t < t1, 1e-3 * t, 1.5 * L + 2e-3 * (t - t1)) + 7.0
+    assert time_at_travel(t, x, L, 1.5) == pytest.approx(t1, rel=1e-12)
+    assert time_at_travel(t, x, L, 0.75) == pytest.approx(t1 / 2, rel=1e-12)
+    assert time_at_travel(t, x, L, 0.0) == t[0]
+    assert time_at_travel(t, x, L, 100.0) is None
+    frac = (t1 - t[0]) / (t[-1] - t[0])
+    d = steady_drag(t, x, F_eff, 1.0, L, transient=frac)
+    assert d.C_D == pytest.approx(F_eff / 2e-3, rel=1e-9)
+    assert d.travel == pytest.approx(2e-3 * (t[-1] - t1), rel=1e-9)
+    assert d.dV == pytest.approx(0.0, abs=1e-12)
+    # the default cut (30 % of the run, t = 9.0e4 < t1 = 9.6e4) keeps 6000 tau of the
+    # slow start: 253.6 instead of 250
+    assert steady_drag(t, x, F_eff, 1.0, L).C_D == pytest.approx(
+        F_eff * (t[-1] - 9.0e4) / (1e-3 * (t1 - 9.0e4) + 2e-3 * (t[-1] - t1)), rel=1e-9)
+
+    V, A, w = 1e-3, 2.0, 2 * np.pi / 500.0
+    tt = np.linspace(0.0, 50 * 500.0, 200001)
+    xx = V * tt + A * np.sin(w * tt)
+    got = window_dV_over_V(tt, xx, 1000.0, 1000.0 + 20 * 500.0)
+    assert got == pytest.approx(A * w / (np.sqrt(2) * V), rel=2e-3)
+    assert window_dV_over_V(tt, -xx, 0.0, 1000.0) is None  # moving backwards: no ratio
+
+
 def test_pick_instants_finds_the_slowest_and_the_fastest_stretch():
     """x(t) moves at 1 except for a slow stretch (0.2) around t = 300 and a fast one (3)
     around t = 700: among frames every 50, the picked instants are those centred on

@@ -229,12 +229,31 @@ def test_finished_points_and_travel_windows_of_a_sweep(reference, tmp_path):
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     out = tmp_path / "w.csv"
-    assert mod.main([str(root), "--width", "0.25", "--out", str(out)]) == 0
+    after = tmp_path / "after.csv"
+    assert mod.main([str(root), "--width", "0.25", "--out", str(out),
+                     "--after", "0", "0.03", "--after-out", str(after)]) == 0
     rows = list(csv.DictReader(open(out)))
     assert rows and set(rows[0]) == set(mod.COLUMNS)
     for r in rows:
         if float(r["travel_mid_L"]) > 0.25:
             assert float(r["C_D"]) == pytest.approx(float(r["C_D_run"]), rel=0.02)
+            assert 0.0 <= float(r["dV_over_V"]) < 0.05  # a lone probe glides
+    # after 0 and 0.03 L (the slowest run travels 0.06 L), one pair of rows per run:
+    # from the start the window holds the probe's acceleration (2 % more drag, velocity
+    # fluctuations of 6-8 %); after 0.03 L it is the run's own steady glide
+    arows = list(csv.DictReader(open(after)))
+    assert len(arows) == 8 and set(arows[0]) == set(mod.AFTER_COLUMNS)
+    for full, cut in zip(arows[0::2], arows[1::2]):
+        assert (full["after_L"], cut["after_L"]) == ("0", "0.03")
+        assert full["C_D_run"] == cut["C_D_run"]
+        assert float(full["travel_L"]) == pytest.approx(float(cut["travel_L"]) + 0.03,
+                                                        rel=1e-4)
+        assert float(full["C_D"]) == pytest.approx(float(full["C_D_run"]), rel=0.02)
+        assert float(cut["C_D"]) == pytest.approx(float(cut["C_D_run"]), rel=1e-4)
+        assert float(cut["dV_over_V"]) < 1e-3 < float(full["dV_over_V"])
+    with pytest.raises(SystemExit) as exc:  # --after without its table: a usage error
+        mod.main([str(root), "--out", str(out), "--after", "1"])
+    assert exc.value.code == 2
 
 
 def test_refresh_reference_fills_a_missing_reference_drag(reference, tmp_path):

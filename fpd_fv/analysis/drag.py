@@ -39,7 +39,7 @@ import numpy as np
 from .stats import integrated_time, mser, uniform_velocity
 
 __all__ = ["DragResult", "ForceResult", "steady_drag", "steady_force", "probe_forces",
-           "travel_windows",
+           "travel_windows", "time_at_travel", "window_dV_over_V",
            "probe_summary", "impulse", "STUCK_TRAVEL",
            "STUCK_SE", "CONVERGED_TRAVEL", "TRANSIENT", "FORCE_KEYS"]
 
@@ -192,20 +192,48 @@ def travel_windows(t, x, F_eff, L, width=0.5):
     when the probe travelled less than one window)."""
     t = np.asarray(t, dtype=np.float64)
     d = (np.asarray(x, dtype=np.float64) - float(x[0])) / float(L)
-    reach = np.maximum.accumulate(d)  # first arrival at a travel is where this rises
-    n = int(np.floor(reach[-1] / width + 1e-12)) if len(d) else 0
+    n = int(np.floor(np.max(d) / width + 1e-12)) if len(d) else 0
     if n == 0:
         e = np.empty(0)
         return e, e, e, e, e
     edges = width * np.arange(n + 1)
+    te = _first_arrivals(t, d, edges)
+    dur = np.diff(te)
+    return edges[:-1], edges[1:], te[:-1], te[1:], F_eff * dur / (width * float(L))
+
+
+def _first_arrivals(t, d, edges):
+    """Times at which the travel ``d`` (increasing ``t``) first reaches each of
+    ``edges`` (all within reach), linear between records; an edge <= 0 is t[0]."""
+    reach = np.maximum.accumulate(d)  # first arrival at a travel is where this rises
     # record i is the first to reach each edge, so d crosses it between i - 1 and i
-    # (reach[i-1] < e <= d[i], hence d[i] > d[i-1]); an edge at the start is t[0]
+    # (reach[i-1] < e <= d[i], hence d[i] > d[i-1])
     i = np.maximum(np.searchsorted(reach, edges, side="left"), 1)
     with np.errstate(divide="ignore", invalid="ignore"):  # only at the start edge
         f = np.clip((edges - d[i - 1]) / (d[i] - d[i - 1]), 0.0, 1.0)
-    te = np.where(edges <= 0.0, t[0], t[i - 1] + f * (t[i] - t[i - 1]))
-    dur = np.diff(te)
-    return edges[:-1], edges[1:], te[:-1], te[1:], F_eff * dur / (width * float(L))
+    return np.where(edges <= 0.0, t[0], t[i - 1] + f * (t[i] - t[i - 1]))
+
+
+def time_at_travel(t, x, L, travel):
+    """The time at which the unwrapped probe x first lies ``travel`` box lengths beyond
+    its start (linear between records), or None when it never gets there: the start of
+    a window that leaves out a given travel rather than a fraction of the run."""
+    t = np.asarray(t, dtype=np.float64)
+    d = (np.asarray(x, dtype=np.float64) - float(x[0])) / float(L)
+    if not len(d) or np.max(d) < travel:
+        return None
+    return float(_first_arrivals(t, d, np.array([float(travel)]))[0])
+
+
+def window_dV_over_V(t, x, t0, t1):
+    """δV_p/V̄_p over [t0, t1]: the rms of the probe velocity averaged over equal
+    intervals no longer than the mean record step, over its mean (the run's own
+    ``dV_over_V`` is this over its steady window); None when the mean is not > 0."""
+    _, v, _ = uniform_velocity(t, x, t0, t1)
+    mean = (float(np.interp(t1, t, x)) - float(np.interp(t0, t, x))) / (t1 - t0)
+    if not mean > 0:
+        return None
+    return float(np.sqrt(np.mean((v - mean) ** 2)) / mean)
 
 
 @dataclass
