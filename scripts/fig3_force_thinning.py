@@ -10,7 +10,8 @@ point with a stuck seed is stuck, the rule of `fpd_fv fit`), and the yield brack
 each method and size (fpd_fv.fit.yield_bracket: the largest F at which every seed is
 stuck, the smallest F above it at which every seed moves) goes to RESULTS/yield.json.
 Each run lasts until the probe has travelled about two box lengths at the drag of a
-guessed thinning curve (RATIO_GUESS; capped at t = 1.5e6); a probe that travels less
+guessed thinning curve (RATIO_GUESS; capped at t = 1.5e6; --travel and --t-max change
+both, and raised they extend finished runs); a probe that travels less
 than stuck_travel a_p, or whose mean velocity is not measurably positive, is reported
 stuck (no C_D).
 
@@ -30,6 +31,7 @@ RESULTS/sweep/
 from __future__ import annotations
 
 import argparse
+import math
 import shutil
 import sys
 
@@ -44,6 +46,9 @@ NAME = "fig3_force_thinning"
 
 # ---------------------------------------------------------------- parameters
 PHI = 0.65
+#: box lengths of travel at the guessed drag (--travel) and the cap of a full run's
+#: t_end (--t-max)
+TRAVEL, T_MAX = 2.0, 1.5e6
 F_FULL = [0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0]
 F_QUICK = [0.01, 0.1, 0.3, 1.0, 3.0, 10.0]
 L_FULL, L_QUICK = [64, 128, 256], [64]
@@ -78,14 +83,34 @@ def main(argv=None):
                     help="run only seeds K..SEEDS")
     ap.add_argument("--methods", nargs="+", choices=("fpd", "rd"), default=["fpd", "rd"],
                     help="run only these methods")
+    ap.add_argument("--F", type=float, nargs="+", default=None,
+                    help="run only these forces of the mode's list")
+    ap.add_argument("--travel", type=float, default=TRAVEL, metavar="N",
+                    help=f"box lengths of travel a run is sized for at the guessed drag "
+                         f"(default {TRAVEL:g})")
+    ap.add_argument("--t-max", type=float, default=T_MAX, metavar="T",
+                    help=f"cap of a run's t_end (default {T_MAX:g}); raised, it extends "
+                         f"the capped runs of the same sweep from their checkpoints (a "
+                         f"slow creep told from arrest)")
     args = ap.parse_args(argv)
     if not 1 <= args.first_seed <= args.seeds:
         ap.error(f"--first-seed {args.first_seed}: must lie in 1..--seeds ({args.seeds})")
+    if not args.travel > 0:
+        ap.error(f"--travel {args.travel:g}: a number of box lengths > 0")
+    if not args.t_max >= 3000.0:
+        ap.error(f"--t-max {args.t_max:g}: at least 3000 (the shortest full run)")
     out = study_out(args, f"results/{NAME}")
     quick = args.quick
     Fs, Ls = (F_QUICK, L_QUICK) if quick else (F_FULL, L_FULL)
     Ls = only_sizes(Ls, args)
-    travel, t_min, t_max = (0.3, 1000.0, 3000.0) if quick else (2.0, 3000.0, 1.5e6)
+    if args.F:
+        bad = [F for F in args.F if not any(math.isclose(F, f) for f in Fs)]
+        if bad:
+            print(f"error: --F {' '.join(map(str, bad))}: not in this mode's forces {Fs}",
+                  file=sys.stderr)
+            return 2
+        Fs = [f for f in Fs if any(math.isclose(F, f) for F in args.F)]
+    travel, t_min, t_max = (0.3, 1000.0, 3000.0) if quick else (args.travel, 3000.0, args.t_max)
 
     # ------------------------------------------------------------ the sweep
     base = {"system": {"phi": PHI, "probe": "A"},

@@ -242,3 +242,30 @@ def test_plot_study_force_sweeps_seed_means_yield_and_figure(tmp_path):
     y = json.loads((tmp_path / "drag_vs_F_yield.json").read_text())
     assert y == {"rd_L64_phi0.651": {"F_stuck": 0.1, "F_moving": 1.0, "n_runs": 6,
                                      "forces": [0.1, 0.5, 1.0], "seeds": [1, 2]}}
+
+
+def test_study_scripts_refuse_a_force_or_travel_they_cannot_run(tmp_path, capsys):
+    """fig3 --F outside the mode's forces exits 2 naming it; --travel and --t-max out of
+    range are usage errors (2) in fig3, and --travel in fig4; nothing is written."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+
+    def load(name):
+        spec = importlib.util.spec_from_file_location(name, root / "scripts" / f"{name}.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+
+    fig3, fig4 = load("fig3_force_thinning"), load("fig4_maps")
+    out = tmp_path / "out"
+    assert fig3.main(["--F", "0.03", "--out", str(out)]) == 2
+    assert "--F 0.03: not in this mode's forces" in capsys.readouterr().err
+    for bad in (["--travel", "0"], ["--t-max", "100"]):
+        with pytest.raises(SystemExit) as exc:
+            fig3.main([*bad, "--out", str(out)])
+        assert exc.value.code == 2
+    assert fig4.main(["--travel", "-1", "--out", str(out)]) == 2
+    assert "--travel -1: a number of box lengths > 0" in capsys.readouterr().err
+    assert not out.exists()
