@@ -11,7 +11,7 @@ cut), the window's middle in box lengths of travel and its C_D, C_D/C_D^(1) and
 With --after X [X ...], also one row per run and X in --after-out: the run's drag and
 fluctuation measured as the run's own (fpd_fv.analysis.drag.steady_drag) but over the
 window that starts where the probe has travelled X box lengths instead of after the
-[run] transient fraction: C_D, its error, C_D/C_D^(1), δV_p/V̄_p, the travel in the
+[run] transient fraction (and the drive F beside the case): C_D, its error, C_D/C_D^(1), δV_p/V̄_p, the travel in the
 window, the drift between its halves and the run's own C_D and δV_p/V̄_p beside them.
 
 Run:   python scripts/travel_windows.py SWEEP_DIR [SWEEP_DIR ...] [--L 256] [--phi 0.1]
@@ -30,7 +30,7 @@ import numpy as np
 
 COLUMNS = ("method", "L", "phi", "seed", "t_end", "C_D_run", "travel_mid_L", "C_D",
            "C_D_ratio", "dV_over_V")
-AFTER_COLUMNS = ("method", "L", "phi", "seed", "t_end", "after_L", "travel_L", "C_D",
+AFTER_COLUMNS = ("method", "L", "phi", "F", "seed", "t_end", "after_L", "travel_L", "C_D",
                  "C_D_err", "C_D_ratio", "dV_over_V", "drift", "C_D_run", "C_D_ratio_run",
                  "dV_over_V_run")
 
@@ -69,8 +69,8 @@ def after_rows(sweep_dirs, afters, Ls=None, phis=None, methods=None):
             frac = (t_cut - float(t[0])) / (float(t[-1]) - float(t[0]))
             d = steady_drag(t, x, F_eff, float(s["a_probe"]), L, transient=frac)
             rows.append({"method": case.method, "L": L, "phi": case.system.phi,
-                         "seed": case.system.seed, "t_end": float(s["t_end"]),
-                         "after_L": float(after), "travel_L": d.travel / L,
+                         "F": case.drive.F, "seed": case.system.seed,
+                         "t_end": float(s["t_end"]), "after_L": float(after), "travel_L": d.travel / L,
                          "C_D": d.C_D, "C_D_err": d.C_D_err,
                          "C_D_ratio": d.C_D / C1 if C1 and d.C_D else None,
                          "dV_over_V": d.dV / d.V_mean if not d.stuck else None,
