@@ -147,14 +147,15 @@ def main(argv=None):
     if args.data is not None and not args.quick:
         # the runs are study runs at Phi = 0.65: their rows fill in the force-sweep
         # table (figure 7) and, at the study's F = 0.5, the table of figure 1, where
-        # those tables' own sweeps (scripts fig3 and fig2) have not run the case
+        # those tables' own sweeps (scripts fig3 and fig2) have not run the case or
+        # ran it for a shorter time (an extended maps run replaces its own old row)
         table = study_rows(out / "sweep")
         for name, sel in (("drag_vs_F", table),
                           ("drag_vs_phi", [r for r in table if math.isclose(r["F"], 0.5)])):
             if sel:
-                n = merge_study_csv(args.data / f"{name}.csv", sel, replace=False)
+                n = merge_study_csv(args.data / f"{name}.csv", sel, replace="longer")
                 merge_study_csv(args.data / f"{name}_forces.csv", sel, FORCE_COLUMNS,
-                                replace=False)
+                                replace="longer")
                 print(f"-> {args.data / name}.csv and {name}_forces.csv ({n} rows)")
     with open(out / f"{NAME}.csv", "w", newline="") as f:
         if scalars:

@@ -65,6 +65,15 @@ def test_a_rerun_replaces_its_row_and_others_are_kept(tmp_path):
     rows = read_study_csv(p)
     assert [r["C_D"] for r in rows if r["method"] == "fpd" and r["L"] == 64] == [
         900.0, 1000.0, 800.0]
+    # replace="longer": only a run of the case that went further in time replaces
+    t = rows[1]["t_end"]
+    merge_study_csv(p, [row(seed=2, C_D=1100.0, t_end=t), row(seed=1, C_D=950.0,
+                                                              t_end=2 * t)], replace="longer")
+    rows = read_study_csv(p)
+    assert [r["C_D"] for r in rows if r["method"] == "fpd" and r["L"] == 64] == [
+        950.0, 1000.0, 800.0]
+    with pytest.raises(ValueError, match="replace="):
+        merge_study_csv(p, [row(seed=4)], replace="newer")
 
 
 def test_phi_selection_runs_a_sweep_in_parts():

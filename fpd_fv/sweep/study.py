@@ -244,14 +244,18 @@ def read_study_csv(path) -> list[dict]:
         return [{c: _parse(c, row.get(c, "")) for c in r.fieldnames} for row in r]
 
 
-def merge_study_csv(path, rows, columns=STUDY_COLUMNS, replace: bool = True) -> int:
+def merge_study_csv(path, rows, columns=STUDY_COLUMNS, replace=True) -> int:
     """Merge ``rows`` (:func:`study_rows`) into the study table at ``path`` with the
     given ``columns`` (:data:`STUDY_COLUMNS`, or :data:`FORCE_COLUMNS` for the force
-    table): a row of the same run (:data:`STUDY_KEY`) is replaced (``replace``) or kept
-    (``replace=False``: the rows only fill in runs the table lacks, as for another
-    script's runs of a case the table's own sweep has run), others are kept; sorted by
+    table): a row of the same run (:data:`STUDY_KEY`) is replaced (``replace=True``),
+    kept (``replace=False``: the rows only fill in runs the table lacks), or replaced
+    only by a run of the case that went further in time (``replace="longer"``: another
+    script's runs fill in what the table lacks and supersede a shorter run of the same
+    case and seed, such as their own earlier, shorter rows); others are kept; sorted by
     method, L, F, phi, seed; written atomically.  Returns the number of rows in the
     table."""
+    if replace not in (True, False, "longer"):
+        raise ValueError(f"replace={replace!r}: True, False or 'longer'")
     from ..files import write_text_atomic
 
     path = Path(path)
@@ -260,8 +264,15 @@ def merge_study_csv(path, rows, columns=STUDY_COLUMNS, replace: bool = True) -> 
     def key(r):
         return (r["method"], r["L"], round(r["phi"], 6), r["seed"], round(r["F"], 9))
 
+    def wins(r):
+        k = key(r)
+        if replace is True or k not in merged:
+            return True
+        return replace == "longer" and (r.get("t_end") or 0.0) > (merged[k].get("t_end")
+                                                                   or 0.0)
+
     merged = {key(r): r for r in old}
-    merged.update({key(r): r for r in rows if replace or key(r) not in merged})
+    merged.update({key(r): r for r in rows if wins(r)})
     out = sorted(merged.values(), key=lambda r: (r["method"], r["L"], r["F"], r["phi"],
                                                  r["seed"]))
     if old and set(old[0]) != set(columns):
