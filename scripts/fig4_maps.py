@@ -43,7 +43,7 @@ import numpy as np
 
 from fpd_fv.sweep import (FORCE_COLUMNS, guessed_ratio, load_sweep, merge_study_csv,
                           only_sizes, run_study_sweep, study_arguments, study_out,
-                          study_rows, travel_t_end, write_sweep)
+                          study_rows, superseding_rows, travel_t_end, write_sweep)
 
 NAME = "fig4_maps"
 
@@ -152,10 +152,10 @@ def main(argv=None):
         table = study_rows(out / "sweep")
         for name, sel in (("drag_vs_F", table),
                           ("drag_vs_phi", [r for r in table if math.isclose(r["F"], 0.5)])):
+            sel = superseding_rows(args.data / f"{name}.csv", sel)
             if sel:
-                n = merge_study_csv(args.data / f"{name}.csv", sel, replace="longer")
-                merge_study_csv(args.data / f"{name}_forces.csv", sel, FORCE_COLUMNS,
-                                replace="longer")
+                n = merge_study_csv(args.data / f"{name}.csv", sel)
+                merge_study_csv(args.data / f"{name}_forces.csv", sel, FORCE_COLUMNS)
                 print(f"-> {args.data / name}.csv and {name}_forces.csv ({n} rows)")
     with open(out / f"{NAME}.csv", "w", newline="") as f:
         if scalars:

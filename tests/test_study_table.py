@@ -65,15 +65,18 @@ def test_a_rerun_replaces_its_row_and_others_are_kept(tmp_path):
     rows = read_study_csv(p)
     assert [r["C_D"] for r in rows if r["method"] == "fpd" and r["L"] == 64] == [
         900.0, 1000.0, 800.0]
-    # replace="longer": only a run of the case that went further in time replaces
+    # superseding_rows: what the table lacks, and runs of its cases that went further
+    from fpd_fv.sweep import superseding_rows
+
     t = rows[1]["t_end"]
-    merge_study_csv(p, [row(seed=2, C_D=1100.0, t_end=t), row(seed=1, C_D=950.0,
-                                                              t_end=2 * t)], replace="longer")
+    new = [row(seed=2, C_D=1100.0, t_end=t), row(seed=1, C_D=950.0, t_end=2 * t),
+           row(seed=3, C_D=700.0, t_end=t / 2), row(seed=4, C_D=600.0, t_end=t / 2)]
+    assert [r["seed"] for r in superseding_rows(p, new)] == [1, 4]
+    merge_study_csv(p, superseding_rows(p, new))
     rows = read_study_csv(p)
     assert [r["C_D"] for r in rows if r["method"] == "fpd" and r["L"] == 64] == [
-        950.0, 1000.0, 800.0]
-    with pytest.raises(ValueError, match="replace="):
-        merge_study_csv(p, [row(seed=4)], replace="newer")
+        950.0, 1000.0, 800.0, 600.0]
+    assert superseding_rows(tmp_path / "none.csv", new) == new
 
 
 def test_phi_selection_runs_a_sweep_in_parts():

@@ -15,7 +15,7 @@ __all__ = ["study_arguments", "only_sizes", "only_phis", "DRAG_GUESS", "STUDY_PH
            "guessed_ratio",
            "travel_t_end", "study_out", "run_study_sweep", "finished_points",
            "STUDY_COLUMNS", "FORCE_COLUMNS", "study_rows", "read_study_csv",
-           "merge_study_csv"]
+           "merge_study_csv", "superseding_rows"]
 
 
 #: the divergence law (Phi_J, alpha) per method used only to size study runs: the seed-mean
@@ -244,35 +244,35 @@ def read_study_csv(path) -> list[dict]:
         return [{c: _parse(c, row.get(c, "")) for c in r.fieldnames} for row in r]
 
 
-def merge_study_csv(path, rows, columns=STUDY_COLUMNS, replace=True) -> int:
+def _study_key(r):
+    return (r["method"], r["L"], round(r["phi"], 6), r["seed"], round(r["F"], 9))
+
+
+def superseding_rows(path, rows) -> list[dict]:
+    """The rows of ``rows`` that the study table at ``path`` (with a t_end column)
+    lacks, or whose run of the same case and seed went further in time than the
+    table's: another script's runs of a case fill in what the table lacks and supersede
+    a shorter run (such as their own earlier, shorter rows), never a longer one.  Merge
+    them with ``replace=True`` into the table and its force table alike."""
+    path = Path(path)
+    old = {_study_key(r): r for r in (read_study_csv(path) if path.is_file() else [])}
+    return [r for r in rows if _study_key(r) not in old
+            or (r.get("t_end") or 0.0) > (old[_study_key(r)].get("t_end") or 0.0)]
+
+
+def merge_study_csv(path, rows, columns=STUDY_COLUMNS, replace: bool = True) -> int:
     """Merge ``rows`` (:func:`study_rows`) into the study table at ``path`` with the
     given ``columns`` (:data:`STUDY_COLUMNS`, or :data:`FORCE_COLUMNS` for the force
-    table): a row of the same run (:data:`STUDY_KEY`) is replaced (``replace=True``),
-    kept (``replace=False``: the rows only fill in runs the table lacks), or replaced
-    only by a run of the case that went further in time (``replace="longer"``: another
-    script's runs fill in what the table lacks and supersede a shorter run of the same
-    case and seed, such as their own earlier, shorter rows); others are kept; sorted by
-    method, L, F, phi, seed; written atomically.  Returns the number of rows in the
-    table."""
-    if replace not in (True, False, "longer"):
-        raise ValueError(f"replace={replace!r}: True, False or 'longer'")
+    table): a row of the same run (:data:`STUDY_KEY`) is replaced (``replace``) or kept
+    (``replace=False``: the rows only fill in runs the table lacks; see also
+    :func:`superseding_rows`), others are kept; sorted by method, L, F, phi, seed;
+    written atomically.  Returns the number of rows in the table."""
     from ..files import write_text_atomic
 
     path = Path(path)
     old = read_study_csv(path) if path.is_file() else []
-
-    def key(r):
-        return (r["method"], r["L"], round(r["phi"], 6), r["seed"], round(r["F"], 9))
-
-    def wins(r):
-        k = key(r)
-        if replace is True or k not in merged:
-            return True
-        return replace == "longer" and (r.get("t_end") or 0.0) > (merged[k].get("t_end")
-                                                                   or 0.0)
-
-    merged = {key(r): r for r in old}
-    merged.update({key(r): r for r in rows if wins(r)})
+    merged = {_study_key(r): r for r in old}
+    merged.update({_study_key(r): r for r in rows if replace or _study_key(r) not in merged})
     out = sorted(merged.values(), key=lambda r: (r["method"], r["L"], r["F"], r["phi"],
                                                  r["seed"]))
     if old and set(old[0]) != set(columns):
