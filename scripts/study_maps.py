@@ -10,7 +10,10 @@ keeps the maps only, float32 and compressed, with the analysis' CF attributes an
 scalars (C_D, V_mean, tau_p, window, samples), one file per run:
 ``DATA/maps/{method}_L{L}_phi{phi:.3f}_F{F}_seed{seed}.nc`` (fpd_fv.analysis.archive).  The trace is the analysis'
 ``V_series`` (the probe's x velocity over equal intervals of the whole run, over its
-steady mean) against ``t_series``.  Every call also rewrites DATA/maps/maps_summary.csv
+steady mean) against ``t_series``; with --traces NAME, DATA/maps/NAME.csv holds the
+shape of each trace over its steady window (the skewness of its rate of change and
+that rate's largest magnitude, ``fpd_fv.analysis.stats.trace_shape``).  Every call
+also rewrites DATA/maps/maps_summary.csv
 from all the files kept there: per run, its scalars and the host density and G_p in
 the contact shell (SHELL, in probe radii) in front of, beside and behind the probe.
 
@@ -166,6 +169,46 @@ def trace_figure(ncs, png: Path, span=200.0) -> None:
     plt.close(fig)
 
 
+TRACE_COLUMNS = ("file", "dV_over_V", "tau_p", "window_tau_p", "dVdt_skewness",
+                 "dVdt_max_over_dV")
+
+
+def trace_table(ncs, csv_path: Path, step=0.02) -> list[dict]:
+    """The shape of each run's velocity trace over its steady window
+    (``fpd_fv.analysis.stats.trace_shape``: resampled every ``step`` tau_p, the
+    skewness of d(V_px/V̄_p)/d(t/tau_p) and its largest magnitude over δV_p/V̄_p),
+    one row per run, written to ``csv_path``; a stuck run or one without a series
+    gets empty cells."""
+    import csv
+
+    import xarray as xr
+
+    from fpd_fv.analysis.stats import trace_shape
+
+    rows = []
+    for nc in ncs:
+        r = {"file": nc.name}
+        with xr.open_dataset(nc) as ds:
+            if "V_series" in ds and not ds.attrs.get("stuck"):
+                t = ds["t_series"].values
+                t0 = float(ds.attrs["t_average_start"])
+                tau = float(ds.attrs["tau_p"])
+                w = t >= t0
+                sw = (t[w] - t0) / tau
+                g, m = trace_shape(sw, ds["V_series"].values[w], step)
+                r.update(dV_over_V=float(ds.attrs.get("dV_over_V", math.nan)), tau_p=tau,
+                         window_tau_p=float(sw[-1]) if len(sw) else math.nan,
+                         dVdt_skewness=g, dVdt_max_over_dV=m)
+        rows.append(r)
+    csv_path.parent.mkdir(parents=True, exist_ok=True)
+    with open(csv_path, "w", newline="", encoding="utf-8") as fh:
+        wr = csv.DictWriter(fh, fieldnames=TRACE_COLUMNS, lineterminator="\n")
+        wr.writeheader()
+        for r in rows:
+            wr.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+    return rows
+
+
 def run_figures(nc: Path, params, figs: Path) -> None:
     """The figures of one kept run: its mean flow (FPD) and its density and G_p;
     ``params`` = (method, L, phi requested, F, seed)."""
@@ -233,9 +276,10 @@ def main(argv=None):
     for nc, params in archived.items():
         run_figures(nc, params, figs)
     if args.traces:
-        trace_figure(kept + [nc for nc in args.archived if nc not in kept],
-                     figs / f"{args.traces}.png")
-        print(f"-> {figs / args.traces}.png")
+        runs = kept + [nc for nc in args.archived if nc not in kept]
+        trace_figure(runs, figs / f"{args.traces}.png")
+        trace_table(runs, args.data / "maps" / f"{args.traces}.csv")
+        print(f"-> {figs / args.traces}.png, {args.data / 'maps' / args.traces}.csv")
     if kept:
         print(f"-> {write_summary(args.data / 'maps')}")
     return 0

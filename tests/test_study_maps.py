@@ -113,6 +113,19 @@ def test_trace_figure_of_archived_runs_only(tmp_path, capsys):
          f"density_{names[1]}.png"])  # the mean flow is drawn for FPD runs only
     assert (figs / "tr.png").stat().st_size > 10000
     assert not (maps / "maps_summary.csv").exists()
+    # the traces' shapes beside them: V = 1 + 0.3 sin(n / 7) every 2.5 tau is a sine
+    # in t / tau_p (period 17.5 pi / 2 tau_p), whose rate of change is symmetric
+    # (skewness 0) and peaks at (2 pi / period) / (1 / sqrt 2) = sqrt(2) * 4 / 17.5
+    # times the rms of V
+    import csv
+
+    rows = list(csv.DictReader(open(maps / "tr.csv")))
+    assert [r["file"] for r in rows] == [f"{n}.nc" for n in names]
+    assert set(rows[0]) == set(mod.TRACE_COLUMNS)
+    for r in rows:
+        assert abs(float(r["dVdt_skewness"])) < 0.05
+        assert float(r["dVdt_max_over_dV"]) == pytest.approx(np.sqrt(2) * 4 / 17.5, rel=0.01)
+        assert float(r["window_tau_p"]) == pytest.approx((2.5 * 399 + 1.25 - 100) / 4, rel=1e-3)
     with pytest.raises(SystemExit) as e:
         mod.main(["--traces", "tr", "--archived", str(maps / "nope.nc")])
     assert e.value.code == 2 and "nope.nc" in capsys.readouterr().err
@@ -123,6 +136,23 @@ def test_trace_figure_of_archived_runs_only(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         mod.main([])
     assert e.value.code == 2
+
+
+def test_trace_shape_of_a_saw_tooth_and_a_sine():
+    """trace_shape: a saw-tooth that rises for 0.9 of each period and falls in 0.1 has
+    a rate of change of two values, whose skewness is (1 - 2 p) / sqrt(p (1 - p)) =
+    -8/3 at p = 0.9, and the largest rate 10 over the rms 1/sqrt(12) of a uniform
+    ramp; a sine gives 0 and 2 pi A / P over A / sqrt(2)."""
+    from fpd_fv.analysis.stats import trace_shape
+
+    s = np.linspace(0.0, 200.0, 200001)
+    ph = s % 1.0
+    g, m = trace_shape(s, np.where(ph < 0.9, ph / 0.9, (1.0 - ph) / 0.1))
+    assert g == pytest.approx(-8.0 / 3.0, rel=2e-3)
+    assert m == pytest.approx(10.0 * np.sqrt(12.0), rel=2e-3)
+    g, m = trace_shape(s, 1.0 + 0.3 * np.sin(2 * np.pi * s / 3.0))
+    assert abs(g) < 0.01 and m == pytest.approx(2 * np.pi / 3.0 * np.sqrt(2), rel=1e-3)
+    assert all(np.isnan(trace_shape(s[:2], s[:2])))
 
 
 def test_parse_archive_name_inverts_archive_name():

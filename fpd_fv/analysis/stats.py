@@ -18,7 +18,7 @@ import numpy as np
 
 __all__ = ["uniform_velocity", "local_velocity", "pick_instants", "autocorrelation",
            "integrated_time", "AutocorrResult", "blocking", "BlockingResult", "mser",
-           "power_spectrum", "ar1_standard_error", "ar1_integrated_time"]
+           "power_spectrum", "ar1_standard_error", "ar1_integrated_time", "trace_shape"]
 
 #: Sokal's window constant: the sum of the autocorrelation stops at the first lag
 #: M >= SOKAL_C tau(M) (Sokal 1989; emcee's ``autocorr.integrated_time`` uses 5 too)
@@ -223,6 +223,27 @@ def mser(y, batch=1, max_fraction=0.5):
     stat = ss / cnt[:dmax] ** 2
     d = int(np.argmin(stat))
     return d * batch, d >= dmax - 1
+
+
+def trace_shape(s, v, step=0.02):
+    """The shape of a velocity trace ``v`` (V_px / V̄_p) against ``s`` (t / tau_p,
+    increasing): resampled every ``step`` tau_p (linear between points), the rate of
+    change dv/ds has skewness g (negative: slow rises and sudden falls, the saw-tooth
+    of a probe that slips past obstacles one at a time; near 0: rises and falls
+    alike) and a largest magnitude m in units of the rms of ``v`` about its mean.
+    Returns ``(g, m)``; (nan, nan) when fewer than three resampled points."""
+    s = np.asarray(s, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    grid = np.arange(s[0], s[-1], step) if len(s) > 1 else np.empty(0)
+    if len(grid) < 4:
+        return math.nan, math.nan
+    d = np.diff(np.interp(grid, s, v)) / step
+    dd = d - d.mean()
+    var = np.mean(dd ** 2)
+    if not var > 0:
+        return math.nan, math.nan
+    g = float(np.mean(dd ** 3) / var ** 1.5)
+    return g, float(np.max(np.abs(d)) / np.std(v))
 
 
 def power_spectrum(y, h, nperseg=None):
