@@ -76,8 +76,13 @@ def main(argv=None):
     out = study_out(args, f"results/{NAME}")
     quick = args.quick
     phis = only_phis(PHI_QUICK if quick else PHI_FULL, args)
-    sizes = {m: only_sizes(Ls, args) for m, Ls in (SIZES_QUICK if quick else SIZES_FULL).items()}
-    sizes = {m: Ls for m, Ls in sizes.items() if Ls and m in args.methods}
+    # --L is checked against the sizes of the chosen methods together (RD alone runs
+    # 512 and 1024); each method runs those of its own sizes that --L names
+    chosen = {m: Ls for m, Ls in (SIZES_QUICK if quick else SIZES_FULL).items()
+              if m in args.methods}
+    wanted = only_sizes(sorted(set().union(*chosen.values())), args)
+    sizes = {m: [L for L in Ls if L in wanted] for m, Ls in chosen.items()}
+    sizes = {m: Ls for m, Ls in sizes.items() if Ls}
     travel, t_min, t_max = (0.5, 1500.0, 3000.0) if quick else (args.travel, 3000.0, 1.5e6)
 
     # ------------------------------------------------------------ the sweep

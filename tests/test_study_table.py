@@ -281,3 +281,24 @@ def test_study_scripts_refuse_a_force_or_travel_they_cannot_run(tmp_path, capsys
     assert fig4.main(["--travel", "-1", "--out", str(out)]) == 2
     assert "--travel -1: a number of box lengths > 0" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_fig2_box_sizes_are_those_of_the_chosen_methods(tmp_path):
+    """fig2 --L is checked against the sizes of the methods it runs: RD alone runs
+    L = 512 (a sweep with that point is written), FPD refuses it with exit status 2."""
+    import importlib.util
+    from pathlib import Path
+
+    from fpd_fv.config import tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("fig2", root / "scripts" / "fig2_drag_vs_phi.py")
+    fig2 = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fig2)
+    with pytest.raises(SystemExit) as exc:
+        fig2.main(["--L", "512", "--methods", "fpd", "--out", str(tmp_path / "a")])
+    assert exc.value.code == 2
+    assert fig2.main(["--L", "512", "--methods", "rd", "--phi", "0.65", "--plot-only",
+                      "--out", str(tmp_path / "b")]) == 0
+    sweep = tomllib.loads((tmp_path / "b" / "sweep" / "sweep.toml").read_text())
+    assert [(p["method"], p["L"], p["phi"]) for p in sweep["points"]] == [("rd", 512, 0.65)]

@@ -11,10 +11,9 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import tomllib
 from pathlib import Path
 
-from ..config import CASE_FILE, Case, CaseError, load_case
+from ..config import CASE_FILE, Case, CaseError, load_case, tomllib
 from ..files import write_text_atomic
 from ..rundir import OUTPUT_DIR, SUMMARY_FILE
 from .spec import SWEEP_FILE, Sweep, SweepError, case_toml
