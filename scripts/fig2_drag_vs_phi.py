@@ -121,7 +121,7 @@ def main(argv=None):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
-    marker = {64: "o", 128: "s", 256: "^"}
+    marker = {64: "o", 128: "s", 256: "^", 512: "D", 1024: "v"}
     color = {"fpd": "C0", "rd": "C3"}
     for method, Ls in sizes.items():
         for L in Ls:
