@@ -31,7 +31,6 @@ RESULTS/sweep/
 from __future__ import annotations
 
 import argparse
-import math
 import shutil
 import sys
 
@@ -39,7 +38,8 @@ import numpy as np
 
 from fpd_fv.files import write_json_atomic
 from fpd_fv.fit import combine_seeds, yield_bracket
-from fpd_fv.sweep import (FORCE_COLUMNS, merge_study_csv, study_rows, only_sizes, run_study_sweep, study_arguments, study_out,
+from fpd_fv.sweep import (FORCE_COLUMNS, merge_study_csv, study_rows, only_forces, only_sizes,
+                          run_study_sweep, study_arguments, study_out,
                           travel_t_end, write_sweep)
 
 NAME = "fig3_force_thinning"
@@ -103,13 +103,7 @@ def main(argv=None):
     quick = args.quick
     Fs, Ls = (F_QUICK, L_QUICK) if quick else (F_FULL, L_FULL)
     Ls = only_sizes(Ls, args)
-    if args.F:
-        bad = [F for F in args.F if not any(math.isclose(F, f) for f in Fs)]
-        if bad:
-            print(f"error: --F {' '.join(map(str, bad))}: not in this mode's forces {Fs}",
-                  file=sys.stderr)
-            return 2
-        Fs = [f for f in Fs if any(math.isclose(F, f) for F in args.F)]
+    Fs = only_forces(Fs, args)
     travel, t_min, t_max = (0.3, 1000.0, 3000.0) if quick else (args.travel, 3000.0, args.t_max)
 
     # ------------------------------------------------------------ the sweep

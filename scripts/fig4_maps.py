@@ -42,7 +42,7 @@ import sys
 import numpy as np
 
 from fpd_fv.sweep import (FORCE_COLUMNS, guessed_ratio, load_sweep, merge_study_csv,
-                          only_sizes, run_study_sweep, study_arguments, study_out,
+                          only_forces, only_sizes, run_study_sweep, study_arguments, study_out,
                           study_rows, superseding_rows, travel_t_end, write_sweep)
 
 NAME = "fig4_maps"
@@ -89,14 +89,7 @@ def main(argv=None):
     out = study_out(args, f"results/{NAME}")
     p = QUICK if args.quick else FULL
     Ls = only_sizes(p["L"], args)
-    Fs = p["F"]
-    if args.F:
-        bad = [F for F in args.F if not any(math.isclose(F, f) for f in Fs)]
-        if bad:
-            print(f"error: --F {' '.join(map(str, bad))}: not in this mode's forces {Fs}",
-                  file=sys.stderr)
-            return 2
-        Fs = [f for f in Fs if any(math.isclose(F, f) for F in args.F)]
+    Fs = only_forces(p["F"], args)
 
     # ------------------------------------------------------------ the runs
     base = {"system": {"phi": PHI, "probe": "A"}}

@@ -257,7 +257,7 @@ def test_plot_study_force_sweeps_seed_means_yield_and_figure(tmp_path):
 
 
 def test_study_scripts_refuse_a_force_or_travel_they_cannot_run(tmp_path, capsys):
-    """fig3 --F outside the mode's forces exits 2 naming it; --travel and --t-max out of
+    """fig3 and fig4 --F outside the mode's forces exit 2 naming it; --travel and --t-max out of
     range are usage errors (2) in fig3, and --travel in fig4; nothing is written."""
     import importlib.util
     from pathlib import Path
@@ -272,8 +272,11 @@ def test_study_scripts_refuse_a_force_or_travel_they_cannot_run(tmp_path, capsys
 
     fig3, fig4 = load("fig3_force_thinning"), load("fig4_maps")
     out = tmp_path / "out"
-    assert fig3.main(["--F", "0.03", "--out", str(out)]) == 2
-    assert "--F 0.03: not in this mode's forces" in capsys.readouterr().err
+    for fig in (fig3, fig4):
+        with pytest.raises(SystemExit) as exc:
+            fig.main(["--F", "0.03", "--out", str(out)])
+        assert exc.value.code == 2
+        assert "--F 0.03: not in this mode's forces" in capsys.readouterr().err
     for bad in (["--travel", "0"], ["--t-max", "100"]):
         with pytest.raises(SystemExit) as exc:
             fig3.main([*bad, "--out", str(out)])

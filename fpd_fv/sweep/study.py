@@ -11,7 +11,7 @@ from .collect import collect, collect_rows
 from .execute import run_sweep
 from .spec import load_sweep
 
-__all__ = ["study_arguments", "only_sizes", "only_phis", "DRAG_GUESS", "STUDY_PHIS",
+__all__ = ["study_arguments", "only_sizes", "only_phis", "only_forces", "DRAG_GUESS", "STUDY_PHIS",
            "guessed_ratio",
            "travel_t_end", "study_out", "run_study_sweep", "finished_points",
            "STUDY_COLUMNS", "FORCE_COLUMNS", "study_rows", "read_study_csv",
@@ -74,18 +74,30 @@ def study_arguments(parser: argparse.ArgumentParser, default_out: str,
                                  "others are left as they are: a sweep in parts)")
 
 
+def _only(values, want, flag: str, what: str) -> list[float]:
+    """``values`` restricted to those close to one of ``want`` (all when it is empty);
+    a wanted value that is not among them is an error (exit status 2) naming ``flag``
+    and the mode's ``what``."""
+    if not want:
+        return list(values)
+    bad = [x for x in want if not any(math.isclose(x, v, abs_tol=1e-9) for v in values)]
+    if bad:
+        print(f"error: {flag} {' '.join(f'{x:g}' for x in bad)}: not in this mode's "
+              f"{what} {[float(v) for v in values]}", file=sys.stderr)
+        raise SystemExit(2)
+    return [v for v in values if any(math.isclose(x, v, abs_tol=1e-9) for x in want)]
+
+
 def only_phis(phis: list[float], args) -> list[float]:
     """The mode's area fractions ``phis`` restricted to ``args.phi`` (all when it is
     None); a value that is not in the mode's list is an error (exit status 2)."""
-    want = getattr(args, "phi", None)
-    if not want:
-        return list(phis)
-    bad = [x for x in want if not any(math.isclose(x, p, abs_tol=1e-9) for p in phis)]
-    if bad:
-        print(f"error: --phi {' '.join(f'{x:g}' for x in bad)}: not in this mode's area "
-              f"fractions {[float(p) for p in phis]}", file=sys.stderr)
-        raise SystemExit(2)
-    return [p for p in phis if any(math.isclose(x, p, abs_tol=1e-9) for x in want)]
+    return _only(phis, getattr(args, "phi", None), "--phi", "area fractions")
+
+
+def only_forces(forces: list[float], args) -> list[float]:
+    """The mode's drive forces ``forces`` restricted to ``args.F`` (all when it is
+    None); a value that is not in the mode's list is an error (exit status 2)."""
+    return _only(forces, getattr(args, "F", None), "--F", "forces")
 
 
 def only_sizes(sizes: list[int], args) -> list[int]:
