@@ -13,7 +13,9 @@ process may read at any moment goes through here.
 from __future__ import annotations
 
 import contextlib
+import csv
 import datetime as _dt
+import io
 import json
 import math
 import os
@@ -77,6 +79,20 @@ def write_text_atomic(path: Path, text: str) -> Path:
     tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, path)
     return path
+
+
+def write_csv_rows(path: Path, columns, rows, digits: int = 6) -> Path:
+    """Write ``rows`` (dicts keyed by ``columns``) as a CSV table, atomically, with the
+    folder made; floats to ``digits`` significant digits, other cells as they are."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(columns), lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (f"{v:.{digits}g}" if isinstance(v, float) else v)
+                    for k, v in r.items()})
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_text_atomic(path, buf.getvalue())
 
 
 def fsync_dir(path: Path):

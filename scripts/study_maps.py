@@ -179,11 +179,10 @@ def trace_table(ncs, csv_path: Path, step=0.02) -> list[dict]:
     skewness of d(V_px/V̄_p)/d(t/tau_p) and its largest magnitude over δV_p/V̄_p),
     one row per run, written to ``csv_path``; a stuck run or one without a series
     gets empty cells."""
-    import csv
-
     import xarray as xr
 
     from fpd_fv.analysis.stats import trace_shape
+    from fpd_fv.files import write_csv_rows
 
     rows = []
     for nc in ncs:
@@ -200,12 +199,7 @@ def trace_table(ncs, csv_path: Path, step=0.02) -> list[dict]:
                          window_tau_p=float(sw[-1]) if len(sw) else math.nan,
                          dVdt_skewness=g, dVdt_max_over_dV=m)
         rows.append(r)
-    csv_path.parent.mkdir(parents=True, exist_ok=True)
-    with open(csv_path, "w", newline="", encoding="utf-8") as fh:
-        wr = csv.DictWriter(fh, fieldnames=TRACE_COLUMNS, lineterminator="\n")
-        wr.writeheader()
-        for r in rows:
-            wr.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_csv_rows(csv_path, TRACE_COLUMNS, rows, digits=4)
     return rows
 
 

@@ -21,12 +21,13 @@ Run:   python scripts/travel_windows.py SWEEP_DIR [SWEEP_DIR ...] [--L 256] [--p
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from pathlib import Path
 
 import numpy as np
+
+from fpd_fv.files import write_csv_rows
 
 COLUMNS = ("method", "L", "phi", "seed", "t_end", "C_D_run", "travel_mid_L", "C_D",
            "C_D_ratio", "dV_over_V")
@@ -97,15 +98,6 @@ def window_rows(sweep_dirs, Ls=None, phis=None, methods=None, width=0.5):
     return rows
 
 
-def _write(path, columns, rows):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=columns, lineterminator="\n")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("sweep", type=Path, nargs="+", help="study sweep directories")
@@ -128,12 +120,12 @@ def main(argv=None):
     if not rows:
         print("no finished point matches", file=sys.stderr)
         return 1
-    _write(args.out, COLUMNS, rows)
+    write_csv_rows(args.out, COLUMNS, rows)
     runs = {(r["method"], r["L"], r["phi"], r["seed"]) for r in rows}
     print(f"-> {args.out} ({len(rows)} windows of {len(runs)} runs)")
     if args.after is not None:
         arows = after_rows(args.sweep, args.after, args.L, args.phi, args.methods)
-        _write(args.after_out, AFTER_COLUMNS, arows)
+        write_csv_rows(args.after_out, AFTER_COLUMNS, arows)
         print(f"-> {args.after_out} ({len(arows)} rows: runs measured after "
               f"{', '.join(f'{x:g}' for x in args.after)} L of travel)")
     return 0
