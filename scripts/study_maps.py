@@ -15,7 +15,8 @@ shape of each trace over its steady window (the skewness of its rate of change a
 that rate's largest magnitude, ``fpd_fv.analysis.stats.trace_shape``).  Every call
 also rewrites DATA/maps/maps_summary.csv
 from all the files kept there: per run, its scalars and the host density and G_p in
-the contact shell (SHELL, in probe radii) in front of, beside and behind the probe.
+the contact shell (SHELL, in probe radii) in front of, beside and behind the probe,
+and the mean flow speed and delta v averaged over the rings RINGS (probe radii).
 
 Run:   python scripts/study_maps.py SWEEP_DIR [SWEEP_DIR ...] [--L 256] [--phi 0.3 0.65]
                                    [--methods fpd] [--data docs/data] [--docs docs/figures]

@@ -89,6 +89,28 @@ def test_shell_summary_reads_fore_aft_contrast(tmp_path):
     assert dest.read_text().splitlines()[0].split(",") == list(archive.SUMMARY_COLUMNS)
 
 
+def test_ring_profile_averages_a_radial_flow_over_each_ring(tmp_path):
+    """A mean flow of speed r / a_p pointing outward, and delta v = 0.3: each ring of
+    RINGS inside the map reads the area-weighted mean radius of its annulus,
+    (2/3)(hi^3 - lo^3)/(hi^2 - lo^2), within the binning; a ring starting at the
+    map's edge reads None (its corner bins are not a ring)."""
+    ds = _analysis(tmp_path / "analysis.nc", n=64)  # a_p = 4: the map reaches 8 a_p
+    X, Y = np.meshgrid(ds["x_rel"].values, ds["y_rel"].values)
+    ds["flow_u"] = (("y_rel", "x_rel"), X / 4.0)
+    ds["flow_v"] = (("y_rel", "x_rel"), Y / 4.0)
+    ds.to_netcdf(tmp_path / "radial.nc")
+    (tmp_path / "maps").mkdir()
+    archive.keep_maps(tmp_path / "radial.nc", tmp_path / "maps" / "fpd_r.nc")
+    s = archive.shell_summary(tmp_path / "maps" / "fpd_r.nc")
+    for lo, hi in ((2, 4), (4, 8)):
+        want = 2.0 / 3.0 * (hi ** 3 - lo ** 3) / (hi ** 2 - lo ** 2)
+        assert s[f"speed_r{lo}_{hi}"] == pytest.approx(want, rel=0.01), (lo, hi)
+        assert s[f"dv_r{lo}_{hi}"] == pytest.approx(0.3, rel=1e-3)
+    assert s["speed_r8_16"] is None and s["dv_r8_16"] is None
+    row = archive.write_summary(tmp_path / "maps").read_text().splitlines()[1].split(",")
+    assert row[list(archive.SUMMARY_COLUMNS).index("speed_r8_16")] == ""
+
+
 def test_archive_name_carries_every_parameter_of_the_run():
     assert archive.archive_name("fpd", 256, 0.65, 1.5, 2) == "fpd_L256_phi0.650_F1.5_seed2"
     assert archive.archive_name("rd", 128, 0.6999, 0.5, 1) == "rd_L128_phi0.700_F0.5_seed1"

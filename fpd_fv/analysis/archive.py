@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MAP_VARIABLES", "TRACE_VARIABLES", "SIGNIFICANT_DIGITS", "SHELL",
+__all__ = ["MAP_VARIABLES", "TRACE_VARIABLES", "SIGNIFICANT_DIGITS", "SHELL", "RINGS",
            "SUMMARY_COLUMNS", "archive_name", "keep_maps", "shell_summary",
            "write_summary"]
 
@@ -27,6 +27,10 @@ SIGNIFICANT_DIGITS = 4
 #: the contact shell of the summary, r / a_p: hosts touching the probe have their
 #: centres at r = a_p + a_host (1.8-2.2 a_p for the two species)
 SHELL = (1.6, 2.4)
+#: rings of the flow profile, r / a_p (each twice the radius of the last): the mean
+#: flow speed |<v>| / V_p and the fluctuation delta v / V_p averaged over the map bins
+#: in each, to read how far the probe's wake reaches and how it changes with F or Phi
+RINGS = ((2, 4), (4, 8), (8, 16))
 #: the scalars of the summary (the analysis' attributes)
 SUMMARY_SCALARS = ("C_D", "C_D_err", "C_D_ratio", "dV_over_V", "tau_p", "probe_travel_over_L",
                    "spectrum_peak_f_tau_p", "fluid_force_abs_x_mean",
@@ -75,7 +79,10 @@ def keep_maps(analysis_nc, dest) -> None:
 def shell_summary(nc: Path) -> dict:
     """The run's scalars and, in the contact shell SHELL around the probe, the mean
     relative host density and the summed G_p (its integral over the bins, i.e. times
-    the bin area) in front (x > a_p/2), beside (|x| < a_p/2) and behind (x < -a_p/2)."""
+    the bin area) in front (x > a_p/2), beside (|x| < a_p/2) and behind (x < -a_p/2);
+    and in each ring of RINGS the mean flow speed and delta v.  A ring the map's edge
+    cuts is averaged over its bins inside the map; a ring that starts at or beyond the
+    edge (or a map without the flow) reads None."""
     import xarray as xr
 
     nc = Path(nc)
@@ -96,12 +103,32 @@ def shell_summary(nc: Path) -> dict:
             m = shell & sel
             out[f"density_{side}"] = float(np.nanmean(rho[m]))
             out[f"G_p_{side}"] = float(np.nansum(gp[m]) * area)
+        out.update(_ring_profile(ds, a))
+    return out
+
+
+def _ring_profile(ds, a: float) -> dict:
+    """speed_rLO_HI and dv_rLO_HI of :func:`shell_summary`."""
+    out = {}
+    have = all(v in ds for v in ("flow_u", "flow_v", "flow_dv"))
+    if have:
+        X, Y = np.meshgrid(ds["x_rel"].values / a, ds["y_rel"].values / a)
+        r = np.hypot(X, Y)
+        edge = min(np.abs(X).max(), np.abs(Y).max())
+        speed = np.hypot(ds["flow_u"].values, ds["flow_v"].values)
+        dv = ds["flow_dv"].values
+    for lo, hi in RINGS:
+        sel = (r >= lo) & (r < hi) if have else None
+        ok = have and lo < edge and bool(np.any(sel & np.isfinite(speed)))
+        out[f"speed_r{lo}_{hi}"] = float(np.nanmean(speed[sel])) if ok else None
+        out[f"dv_r{lo}_{hi}"] = float(np.nanmean(dv[sel])) if ok else None
     return out
 
 
 SUMMARY_COLUMNS = (("file",) + SUMMARY_SCALARS
                    + tuple(f"density_{s}" for s in ("front", "side", "back"))
-                   + tuple(f"G_p_{s}" for s in ("front", "side", "back")))
+                   + tuple(f"G_p_{s}" for s in ("front", "side", "back"))
+                   + tuple(f"{q}_r{lo}_{hi}" for lo, hi in RINGS for q in ("speed", "dv")))
 
 
 def write_summary(maps_dir) -> Path:
