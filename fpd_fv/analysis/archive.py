@@ -109,19 +109,19 @@ def shell_summary(nc: Path) -> dict:
 
 def _ring_profile(ds, a: float) -> dict:
     """speed_rLO_HI and dv_rLO_HI of :func:`shell_summary`."""
-    out = {}
-    have = all(v in ds for v in ("flow_u", "flow_v", "flow_dv"))
-    if have:
-        X, Y = np.meshgrid(ds["x_rel"].values / a, ds["y_rel"].values / a)
-        r = np.hypot(X, Y)
-        edge = min(np.abs(X).max(), np.abs(Y).max())
-        speed = np.hypot(ds["flow_u"].values, ds["flow_v"].values)
-        dv = ds["flow_dv"].values
+    out = {f"{q}_r{lo}_{hi}": None for lo, hi in RINGS for q in ("speed", "dv")}
+    if not all(v in ds for v in ("flow_u", "flow_v", "flow_dv")):
+        return out
+    X, Y = np.meshgrid(ds["x_rel"].values / a, ds["y_rel"].values / a)
+    r = np.hypot(X, Y)
+    edge = min(np.abs(X).max(), np.abs(Y).max())
+    speed = np.hypot(ds["flow_u"].values, ds["flow_v"].values)
+    dv = ds["flow_dv"].values
     for lo, hi in RINGS:
-        sel = (r >= lo) & (r < hi) if have else None
-        ok = have and lo < edge and bool(np.any(sel & np.isfinite(speed)))
-        out[f"speed_r{lo}_{hi}"] = float(np.nanmean(speed[sel])) if ok else None
-        out[f"dv_r{lo}_{hi}"] = float(np.nanmean(dv[sel])) if ok else None
+        sel = (r >= lo) & (r < hi)
+        if lo < edge and np.any(sel & np.isfinite(speed)):
+            out[f"speed_r{lo}_{hi}"] = float(np.nanmean(speed[sel]))
+            out[f"dv_r{lo}_{hi}"] = float(np.nanmean(dv[sel]))
     return out
 
 
@@ -132,18 +132,10 @@ SUMMARY_COLUMNS = (("file",) + SUMMARY_SCALARS
 
 
 def write_summary(maps_dir) -> Path:
-    """maps_summary.csv of every kept map file in ``maps_dir`` (:func:`shell_summary`)."""
-    import csv
+    """maps_summary.csv of every kept map file in ``maps_dir`` (:func:`shell_summary`;
+    floats to 6 significant digits, None as an empty cell)."""
+    from fpd_fv.files import write_csv_rows
 
     maps_dir = Path(maps_dir)
     rows = [shell_summary(f) for f in sorted(maps_dir.glob("*.nc"))]
-    dest = maps_dir / "maps_summary.csv"
-    with open(dest, "w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if r[k] is None else f"{r[k]:.6g}" if isinstance(r[k], float)
-                            else r[k]) for k in SUMMARY_COLUMNS})
-    return dest
-
-
+    return write_csv_rows(maps_dir / "maps_summary.csv", SUMMARY_COLUMNS, rows)
