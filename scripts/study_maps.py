@@ -20,12 +20,13 @@ and the mean flow speed and delta v averaged over the rings RINGS (probe radii).
 
 Run:   python scripts/study_maps.py SWEEP_DIR [SWEEP_DIR ...] [--L 256] [--phi 0.3 0.65]
                                    [--methods fpd] [--data docs/data] [--docs docs/figures]
-                                   [--traces NAME [--archived NC ...]]
+                                   [--traces NAME [--archived NC ... [--redraw]]]
 
 ``--archived`` takes runs kept earlier (files of DATA/maps/, named by
-``archive_name``) as if just analysed: their figures are drawn again and they join the
-trace figure, so that one figure can hold runs of several sweeps; with no SWEEP_DIR
-only those are drawn.
+``archive_name``): they join the trace figure and table, so that one figure can hold
+runs of several sweeps; with no SWEEP_DIR only those are drawn.  Their own figures
+(mean flow, density) are left as they are unless ``--redraw`` asks for them again, so
+that a trace figure does not touch the per-run PNGs already kept.
 """
 from __future__ import annotations
 
@@ -230,11 +231,18 @@ def main(argv=None):
     ap.add_argument("--traces", default=None, metavar="NAME",
                     help="also draw the velocity traces of these runs as DOCS/NAME.png")
     ap.add_argument("--archived", type=Path, nargs="+", default=[], metavar="NC",
-                    help="runs kept earlier (DATA/maps/*.nc): their figures again, and "
-                         "they join the trace figure")
+                    help="runs kept earlier (DATA/maps/*.nc): they join the trace "
+                         "figure and table")
+    ap.add_argument("--redraw", action="store_true",
+                    help="also draw the per-run figures of the --archived runs again")
     args = ap.parse_args(argv)
     if not args.sweep and not args.archived:
         ap.error("give SWEEP_DIR, or --archived NC ...")
+    if args.archived and not (args.traces or args.redraw):
+        ap.error("--archived: nothing to draw from these runs; add --traces NAME "
+                 "(the trace figure) or --redraw (their own figures)")
+    if args.redraw and not args.archived:
+        ap.error("--redraw: it redraws the --archived runs; give --archived NC ...")
     missing = [nc for nc in args.archived if not nc.is_file()]
     if missing:
         ap.error(f"--archived: no such file: {', '.join(map(str, missing))}")
@@ -268,8 +276,9 @@ def main(argv=None):
                            case.system.seed), figs)
         kept.append(dest)
         print(f"-> {dest} ({dest.stat().st_size / 1e3:.0f} kB)")
-    for nc, params in archived.items():
-        run_figures(nc, params, figs)
+    if args.redraw:
+        for nc, params in archived.items():
+            run_figures(nc, params, figs)
     if args.traces:
         runs = kept + [nc for nc in args.archived if nc not in kept]
         trace_figure(runs, figs / f"{args.traces}.png")

@@ -117,19 +117,22 @@ def test_archive_name_carries_every_parameter_of_the_run():
 
 
 def test_trace_figure_of_archived_runs_only(tmp_path, capsys):
-    """``--archived NC ...`` draws the figures of runs kept earlier, and with
-    ``--traces NAME`` their traces, with no sweep to analyse; it leaves maps_summary.csv
-    alone and names a missing or misnamed file in its error."""
+    """``--archived NC ... --traces NAME`` draws the traces of runs kept earlier with
+    no sweep to analyse, leaving their own figures alone unless ``--redraw`` asks for
+    them; it leaves maps_summary.csv alone and names a missing or misnamed file, or an
+    option that draws nothing, in its error."""
     mod = _script()
     _analysis(tmp_path / "analysis.nc")
     maps = tmp_path / "data" / "maps"
     names = ("fpd_L32_phi0.650_F0.5_seed1", "rd_L32_phi0.700_F1.5_seed2")
     for name in names:
         archive.keep_maps(tmp_path / "analysis.nc", maps / f"{name}.nc")
-    rc = mod.main(["--data", str(tmp_path / "data"), "--docs", str(tmp_path / "figs"),
-                   "--traces", "tr", "--archived", *(str(maps / f"{n}.nc") for n in names)])
-    assert rc == 0
+    argv = ["--data", str(tmp_path / "data"), "--docs", str(tmp_path / "figs"),
+            "--traces", "tr", "--archived", *(str(maps / f"{n}.nc") for n in names)]
+    assert mod.main(argv) == 0
     figs = tmp_path / "figs"
+    assert sorted(p.name for p in figs.iterdir()) == ["tr.png"]
+    assert mod.main(argv + ["--redraw"]) == 0
     assert sorted(p.name for p in figs.iterdir()) == sorted(
         ["tr.png", f"mean_flow_{names[0]}.png", f"density_{names[0]}.png",
          f"density_{names[1]}.png"])  # the mean flow is drawn for FPD runs only
@@ -153,8 +156,13 @@ def test_trace_figure_of_archived_runs_only(tmp_path, capsys):
     assert e.value.code == 2 and "nope.nc" in capsys.readouterr().err
     archive.keep_maps(tmp_path / "analysis.nc", maps / "other.nc")
     with pytest.raises(SystemExit) as e:
-        mod.main(["--archived", str(maps / "other.nc")])
+        mod.main(["--traces", "tr", "--archived", str(maps / "other.nc")])
     assert e.value.code == 2 and "archive_name" in capsys.readouterr().err
+    for bad, word in ((["--archived", str(maps / f"{names[0]}.nc")], "--redraw"),
+                      ([str(tmp_path / "sweep"), "--redraw"], "give --archived")):
+        with pytest.raises(SystemExit) as e:
+            mod.main(bad)
+        assert e.value.code == 2 and word in capsys.readouterr().err, bad
     with pytest.raises(SystemExit) as e:
         mod.main([])
     assert e.value.code == 2
