@@ -20,7 +20,8 @@ The schema (lattice units: spacing 1, time rho/eta_s)::
     [potential] epsilon, cutoff
     [run]       t_end, dt, dt_init, dt_max, cfl, max_disp, dt_growth, transient,
                 progress_every, log_every
-    [solver]    rtol, maxiter, rebuild_eta_change, rebuild_iter_factor
+    [solver]    rtol, maxiter, rebuild_eta_change, rebuild_iter_factor, projection,
+                fft_precision = "single"|"double", profile = "table"|"exact"
     [rd]        zeta_A, zeta_B      (optional RD friction overrides; absent: the
                                      drag table, fpd_fv.friction)
 
@@ -75,6 +76,10 @@ SCHEMES = ("implicit", "explicit")
 SOLVER_KINDS = ("auto", "amg", "jacobi", "fft")
 #: pressure correction of the implicit scheme (fpd_fv.fluid.PROJECTIONS)
 PROJECTIONS = ("rotational", "standard")
+#: precision of the FFT preconditioner (fpd_fv.viscous.FFT_PRECISIONS)
+FFT_PRECISIONS = ("single", "double")
+#: profile samplers (fpd_fv.profile.KINDS)
+PROFILE_KINDS = ("table", "exact")
 
 #: The published explicit FPD step (docs/physics.md §7.8) and its fraction of the diffusion limit.
 EXPLICIT_DT = 0.004
@@ -197,6 +202,11 @@ class Solver:
     rebuild_eta_change: float
     rebuild_iter_factor: float
     projection: str = "rotational"
+    #: precision of the FFT preconditioner's transforms ("double": the previous default)
+    fft_precision: str = "single"
+    #: sampler of the particle profiles, fpd_fv.profile.KINDS ("exact": the previous
+    #: default, one exp a sample)
+    profile: str = "table"
 
 
 @dataclass(frozen=True)
@@ -325,6 +335,8 @@ _SECTIONS: dict[str, tuple[type, tuple[_Key, ...]]] = {
         _Key("rebuild_eta_change", "float", 0.3, **_POS),
         _Key("rebuild_iter_factor", "float", 2.0, lo=1.0, lo_open=True),
         _Key("projection", "choice", "rotational", choices=PROJECTIONS),
+        _Key("fft_precision", "choice", "single", choices=FFT_PRECISIONS),
+        _Key("profile", "choice", "table", choices=PROFILE_KINDS),
     )),
     "output": (Output, (
         _Key("probe_every", "int", 1, lo=1),

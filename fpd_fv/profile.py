@@ -4,10 +4,22 @@ Profile of particle i (docs/physics.md §3.1, Tanaka & Araki 2000)::
 
     phi_i(r) = 1/2 [ tanh((a_i - |r - R_i|) / xi) + 1 ]      (minimum-image distance)
 
-sampled analytically at every location it is needed: centres and nodes for the
-viscosity ``eta = eta_s + (eta_p - eta_s) sum_i phi_i``, x-faces and y-faces for the
-coupling.  phi is truncated (set to 0) beyond ``|r - R_i| > a_i + CUT * xi`` where it is
-below 1.2e-7; each particle keeps a square patch of its face samples.
+sampled at every location it is needed: centres and nodes for the viscosity
+``eta = eta_s + (eta_p - eta_s) sum_i phi_i``, x-faces and y-faces for the coupling.
+phi is truncated (set to 0) beyond ``|r - R_i| > a_i + CUT * xi`` where it is below
+1.2e-7; each particle keeps a square patch of its face samples.
+
+Two samplers (``Profiles(kind=...)``), the same function to 1e-12:
+
+- ``"table"`` (default): phi = s(z), s(z) = 1/(1 + exp(-2 z)), z = (a_i - d)/xi, read
+  from one universal table of s on z in [-CUT, Z_SAT] (spacing h = 1/TABLE_DENSITY)
+  by cubic Hermite interpolation (exact values and slopes at the nodes); the error
+  bound h^4 max|d^4 s/dz^4| / 384 = 1.239e-12 at h = 1/256 (max|d^4 s/dz^4| =
+  16 x 0.12768) is what the table attains (tests/test_profile.py).  Beyond Z_SAT = 18.5,
+  exp(-2 z) < 2^-53 and s = 1.0 exactly in double precision, as for the exact
+  sampler.  Cost: one square root and a cubic a sample instead of an exp.
+- ``"exact"``: the exp at every sample (the previous default, kept as the slow twin
+  and for comparisons).
 
 Force spreading and velocity averaging use the same face weights, so that
 
@@ -27,6 +39,14 @@ from . import threads  # noqa: F401 - chooses the threading layer first
 
 #: profile truncation radius beyond the particle radius, in units of xi
 CUT = 8.0
+#: z = (a - d)/xi above which 1/(1 + exp(-2 z)) rounds to 1.0 (exp(-37) < 2^-53)
+Z_SAT = 18.5
+#: nodes of the profile table per unit of z
+TABLE_DENSITY = 256
+#: the table's largest error |phi_table - phi| (the Hermite bound, attained)
+TABLE_ERROR = 1.239e-12
+#: the samplers of :class:`Profiles`
+KINDS = ("table", "exact")
 
 
 def patch_size(a_max: float, xi: float, L: int) -> int:
@@ -48,6 +68,137 @@ def _phi(dx, dy, a, xi, rcut):
 @njit(cache=True)
 def _minimg(d, L):
     return d - L * math.floor(d / L + 0.5)
+
+
+def profile_table(density: int = TABLE_DENSITY) -> np.ndarray:
+    """Cubic Hermite coefficients (n, 4) of s(z) = 1/(1 + exp(-2 z)) on z in
+    [-CUT, Z_SAT], n intervals of width 1/density: on interval k, with
+    t = (z - z_k) density in [0, 1), s = c0 + t (c1 + t (c2 + t c3))."""
+    n = int(round((Z_SAT + CUT) * density))
+    z = -CUT + np.arange(n + 1) / density
+    f = 1.0 / (1.0 + np.exp(-2.0 * z))
+    g = 2.0 * f * (1.0 - f) / density  # ds/dt, t the coordinate within one interval
+    f0, f1, g0, g1 = f[:-1], f[1:], g[:-1], g[1:]
+    c = np.empty((n, 4))
+    c[:, 0] = f0
+    c[:, 1] = g0
+    c[:, 2] = 3.0 * (f1 - f0) - 2.0 * g0 - g1
+    c[:, 3] = 2.0 * (f0 - f1) + g0 + g1
+    return c
+
+
+#: the module's table (built once at import: 6784 intervals, 212 kB)
+TABLE = profile_table()
+
+
+@njit(cache=True)
+def _phi_table(d, a, inv_xi, rcut, tab, density):
+    """phi at distance d from the table (0 beyond rcut, 1 at saturation)."""
+    if d > rcut:
+        return 0.0
+    z = (a - d) * inv_xi
+    if z >= Z_SAT:
+        return 1.0
+    x = (z + CUT) * density
+    k = int(x)
+    if k < 0:  # d = rcut to round-off
+        k = 0
+    t = x - k
+    return tab[k, 0] + t * (tab[k, 1] + t * (tab[k, 2] + t * tab[k, 3]))
+
+
+@njit(cache=True, parallel=True)
+def build_profile_table(pos, radius, xi, L, P, sumphi_c, sumphi_n, phix, phiy, phic, phin,
+                        origin, omx, omy, om2x, om2y, tab, density):
+    """:func:`build_profile` with the tabulated sampler (same arguments, plus the
+    table ``tab`` (n, 4) of :func:`profile_table` and its ``density``).
+
+    The minimum-image offsets of the patch's rows and columns are computed once per
+    particle (2 P each, not 4 P^2), and lattice indices wrap by one subtraction, not
+    an integer division.  Same order of every sum as :func:`build_profile`.
+    """
+    N = pos.shape[0]
+    h = P // 2 - 1 if P < L else 0
+    inv_xi = 1.0 / xi
+    for k in prange(N):
+        X = pos[k, 0]
+        Y = pos[k, 1]
+        a = radius[k]
+        rcut = a + CUT * xi
+        rcut2 = rcut * rcut
+        i0 = int(math.floor(X)) - h
+        j0 = int(math.floor(Y)) - h
+        if P >= L:
+            i0 = 0
+            j0 = 0
+        origin[k, 0] = i0 % L
+        origin[k, 1] = j0 % L
+        dyf2 = np.empty(P)
+        dyc2 = np.empty(P)
+        for bb in range(P):
+            dyf = _minimg(j0 + bb - Y, L)
+            dyc = _minimg(j0 + bb + 0.5 - Y, L)
+            dyf2[bb] = dyf * dyf
+            dyc2[bb] = dyc * dyc
+        sx = 0.0
+        sy = 0.0
+        s2x = 0.0
+        s2y = 0.0
+        for aa in range(P):
+            dxf = _minimg(i0 + aa - X, L)          # x-face, node: x = gi
+            dxc = _minimg(i0 + aa + 0.5 - X, L)    # centre, y-face: x = gi + 1/2
+            dxf2 = dxf * dxf
+            dxc2 = dxc * dxc
+            # the samples of this row and column lie beyond rcut when the nearer of
+            # the two x and y offsets does: all four are zero, no square root
+            room = rcut2 - min(dxf2, dxc2)
+            for bb in range(P):
+                if min(dyf2[bb], dyc2[bb]) > room:
+                    phix[k, aa, bb] = 0.0
+                    phiy[k, aa, bb] = 0.0
+                    phic[k, aa, bb] = 0.0
+                    phin[k, aa, bb] = 0.0
+                    continue
+                px = _phi_table(math.sqrt(dxf2 + dyc2[bb]), a, inv_xi, rcut, tab, density)
+                py = _phi_table(math.sqrt(dxc2 + dyf2[bb]), a, inv_xi, rcut, tab, density)
+                phix[k, aa, bb] = px
+                phiy[k, aa, bb] = py
+                phic[k, aa, bb] = _phi_table(math.sqrt(dxc2 + dyc2[bb]), a, inv_xi, rcut,
+                                             tab, density)
+                phin[k, aa, bb] = _phi_table(math.sqrt(dxf2 + dyf2[bb]), a, inv_xi, rcut,
+                                             tab, density)
+                sx += px
+                sy += py
+                s2x += px * px
+                s2y += py * py
+        omx[k] = sx
+        omy[k] = sy
+        om2x[k] = s2x
+        om2y[k] = s2y
+    _accumulate(phic, phin, origin, sumphi_c, sumphi_n)
+
+
+@njit(cache=True)
+def _accumulate(phic, phin, origin, sumphi_c, sumphi_n):
+    """sum_phi = sum over particles of their patches, serially in particle order (the
+    same bits for any number of threads)."""
+    N, P, _ = phic.shape
+    L = sumphi_c.shape[0]
+    sumphi_c[:, :] = 0.0
+    sumphi_n[:, :] = 0.0
+    for k in range(N):
+        i0 = origin[k, 0]
+        j0 = origin[k, 1]
+        for aa in range(P):
+            wi = i0 + aa
+            if wi >= L:  # origin in [0, L) and P <= L: one wrap at most
+                wi -= L
+            for bb in range(P):
+                wj = j0 + bb
+                if wj >= L:
+                    wj -= L
+                sumphi_c[wi, wj] += phic[k, aa, bb]
+                sumphi_n[wi, wj] += phin[k, aa, bb]
 
 
 @njit(cache=True, parallel=True)
@@ -128,9 +279,13 @@ def spread_forces(force, phix, phiy, origin, omx, omy, fx, fy):
         i0 = origin[k, 0]
         j0 = origin[k, 1]
         for aa in range(P):
-            wi = (i0 + aa) % L
+            wi = i0 + aa
+            if wi >= L:  # origin in [0, L) and P <= L: one wrap at most
+                wi -= L
             for bb in range(P):
-                wj = (j0 + bb) % L
+                wj = j0 + bb
+                if wj >= L:
+                    wj -= L
                 fx[wi, wj] += cx * phix[k, aa, bb]
                 fy[wi, wj] += cy * phiy[k, aa, bb]
 
@@ -147,9 +302,13 @@ def average_faces(u, v, phix, phiy, origin, omx, omy, out):
         i0 = origin[k, 0]
         j0 = origin[k, 1]
         for aa in range(P):
-            wi = (i0 + aa) % L
+            wi = i0 + aa
+            if wi >= L:
+                wi -= L
             for bb in range(P):
-                wj = (j0 + bb) % L
+                wj = j0 + bb
+                if wj >= L:
+                    wj -= L
                 sx += phix[k, aa, bb] * u[wi, wj]
                 sy += phiy[k, aa, bb] * v[wi, wj]
         out[k, 0] = sx / omx[k]
@@ -181,7 +340,10 @@ def shape_factors(a: float, xi: float, n_offsets: int = 8) -> tuple[float, float
 class Profiles:
     """Work arrays and derived fields for N particles on an L x L lattice."""
 
-    def __init__(self, L, radius, xi, eta_s, eta_p):
+    def __init__(self, L, radius, xi, eta_s, eta_p, kind="table"):
+        if kind not in KINDS:
+            raise ValueError(f"profile kind must be one of {KINDS}, got {kind!r}")
+        self.kind = kind
         self.L = L
         self.radius = np.ascontiguousarray(radius, dtype=np.float64)
         self.xi = float(xi)
@@ -206,9 +368,13 @@ class Profiles:
 
     def update(self, pos):
         """Resample every profile at positions ``pos`` (N, 2) and rebuild eta."""
-        build_profile(pos, self.radius, self.xi, self.L, self.P, self.sumphi_c,
-                      self.sumphi_n, self.phix, self.phiy, self.phic, self.phin,
-                      self.origin, self.omx, self.omy, self.om2x, self.om2y)
+        args = (pos, self.radius, self.xi, self.L, self.P, self.sumphi_c, self.sumphi_n,
+                self.phix, self.phiy, self.phic, self.phin, self.origin, self.omx,
+                self.omy, self.om2x, self.om2y)
+        if self.kind == "table":
+            build_profile_table(*args, TABLE, float(TABLE_DENSITY))
+        else:
+            build_profile(*args)
         d = self.eta_p - self.eta_s
         np.multiply(self.sumphi_c, d, out=self.eta_c)
         self.eta_c += self.eta_s

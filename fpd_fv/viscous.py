@@ -52,6 +52,13 @@ from .operators import stress_div_faces_to_faces, stress_div_row
 
 log = logging.getLogger("fpd_fv")
 
+#: precisions of the FFT preconditioner (:class:`SpectralPreconditioner`)
+FFT_PRECISIONS = ("single", "double")
+#: the largest condition number 1 + 16 eta0/alpha of the FFT preconditioner applied
+#: in float32 (eps32 x 1e5 = 6e-3 of its smallest eigenvalue; see
+#: :meth:`SpectralPreconditioner.set`)
+SINGLE_KAPPA_MAX = 1e5
+
 
 @njit(cache=True)
 def _fill_rows(eta_c, eta_n, alpha, indices, data, write_indices):
@@ -279,11 +286,22 @@ class SpectralPreconditioner:
     ``min(1, eta_min/eta0) <= x.A x / x.P x <= max(1, eta_max/eta0)``.
 
     Cost of one application: two real 2D FFTs and two inverse ones of L x L.
+
+    ``precision="single"`` does the transforms and the symbol products in float32:
+    P^-1 plus a perturbation of norm ~eps32 |P^-1|, still symmetric positive definite
+    to that round-off while the condition number ``1 + 16 eta0/alpha`` stays below
+    :data:`SINGLE_KAPPA_MAX` (beyond it the transforms are done in float64).  The CG
+    that uses it, :func:`pcg_spectral_flexible`, takes the Polak-Ribiere form of
+    beta, which tolerates a preconditioner symmetric only to round-off, and reaches
+    the same tolerances as the float64 one.  ``"double"`` is the exact inverse.
     """
 
-    def __init__(self, L: int, workers: int = 1):
+    def __init__(self, L: int, workers: int = 1, precision: str = "double"):
+        if precision not in FFT_PRECISIONS:
+            raise ValueError(f"precision must be one of {FFT_PRECISIONS}, got {precision!r}")
         self.L = L
         self.workers = workers
+        self.precision = precision
         tx = 2.0 * np.pi * np.arange(L) / L
         ty = 2.0 * np.pi * np.arange(L // 2 + 1) / L
         shape = (L, L // 2 + 1)
@@ -294,6 +312,13 @@ class SpectralPreconditioner:
         self.d2 = (np.abs(self.div_symbol_x) ** 2 + np.abs(self.div_symbol_y) ** 2)
         self._key = None
         self._zh = np.empty((2, L, L // 2 + 1), complex)
+        #: whether the current (alpha, eta0) runs in float32 (see :meth:`set`)
+        self.single = False
+        if precision == "single":
+            self._dx32 = self.div_symbol_x.astype(np.complex64)
+            self._dy32 = self.div_symbol_y.astype(np.complex64)
+            self._zh32 = np.empty((2, L, L // 2 + 1), np.complex64)
+            self._r32 = np.empty((2, L, L), np.float32)
 
     def set(self, alpha: float, eta0: float):
         """Use ``alpha I - D[eta0]`` (symbols rebuilt only when alpha or eta0 change)."""
@@ -301,18 +326,91 @@ class SpectralPreconditioner:
         if key != self._key:
             self.inv_a = 1.0 / (alpha + eta0 * self.d2)
             self.c = eta0 / (alpha + 2.0 * eta0 * self.d2)
+            # float32 round-off perturbs P^-1 by ~eps32 |P^-1| = eps32 / alpha, which
+            # stays far below its smallest eigenvalue 1/(alpha + 16 eta0) (so that
+            # the perturbed preconditioner is still positive definite) while the
+            # condition number 1 + 16 eta0/alpha is below SINGLE_KAPPA_MAX; beyond
+            # (dt eta0/rho > ~6000) the transforms stay in float64
+            self.single = (self.precision == "single"
+                           and 1.0 + 16.0 * eta0 / alpha <= SINGLE_KAPPA_MAX)
+            if self.single:
+                self._inv_a32 = self.inv_a.astype(np.float32)
+                self._c32 = self.c.astype(np.float32)
             self._key = key
 
     def apply(self, r: np.ndarray, out: np.ndarray) -> np.ndarray:
         """out = P^-1 r for flat r = [u, v] (2 L^2)."""
         import scipy.fft as sfft
 
-        L = self.L
-        rh = sfft.rfft2(r.reshape(2, L, L), workers=self.workers)
-        _spectral_apply(rh[0], rh[1], self.div_symbol_x, self.div_symbol_y, self.inv_a,
-                        self.c, self._zh[0], self._zh[1])
-        out.reshape(2, L, L)[...] = sfft.irfft2(self._zh, s=(L, L), workers=self.workers)
+        out.reshape(2, self.L, self.L)[...] = self._transform(r)
         return out
+
+    def _transform(self, r):
+        """P^-1 r as a (2, L, L) array of the working precision."""
+        import scipy.fft as sfft
+
+        L = self.L
+        if self.single:
+            self._r32[...] = r.reshape(2, L, L)
+            rh = sfft.rfft2(self._r32, workers=self.workers)
+            zh = self._zh32
+            _spectral_apply(rh[0], rh[1], self._dx32, self._dy32, self._inv_a32, self._c32,
+                            zh[0], zh[1])
+        else:
+            rh = sfft.rfft2(r.reshape(2, L, L), workers=self.workers)
+            zh = self._zh
+            _spectral_apply(rh[0], rh[1], self.div_symbol_x, self.div_symbol_y, self.inv_a,
+                            self.c, zh[0], zh[1])
+        return sfft.irfft2(zh, s=(L, L), workers=self.workers, overwrite_x=True)
+
+    def apply_dots(self, r, r_old, out):
+        """out = P^-1 r (float64, flat) and return (r . out, r_old . out), fused."""
+        return _store_dots(self._transform(r).reshape(-1), r, r_old, out)
+
+
+@njit(cache=True)
+def _store_dots(z, r, r_old, out):
+    """out = z (any float type, flat) and the dot products r . out, r_old . out."""
+    s = 0.0
+    so = 0.0
+    for k in range(out.size):
+        zk = np.float64(z[k])
+        out[k] = zk
+        s += r[k] * zk
+        so += r_old[k] * zk
+    return s, so
+
+
+@njit(cache=True)
+def _apply_dot(eta_c, eta_n, alpha, x, out):
+    """out = alpha x - D[eta] x (as :func:`_apply`) and return x . out, fused."""
+    L = eta_c.shape[0]
+    n = L * L
+    u = x[:n].reshape(L, L)
+    v = x[n:].reshape(L, L)
+    ox = out[:n].reshape(L, L)
+    oy = out[n:].reshape(L, L)
+    stress_div_faces_to_faces(u, v, eta_c, eta_n, ox, oy)
+    s = 0.0
+    for k in range(2 * n):
+        o = alpha * x[k] - out[k]
+        out[k] = o
+        s += x[k] * o
+    return s
+
+
+@njit(cache=True)
+def _cg_step_keep(x, r, r_old, p, q, a):
+    """r_old = r; x += a p, r -= a q; returns r.r (one fused pass)."""
+    s = 0.0
+    for k in range(x.size):
+        x[k] += a * p[k]
+        rk = r[k]
+        r_old[k] = rk
+        rk -= a * q[k]
+        r[k] = rk
+        s += rk * rk
+    return s
 
 
 @njit(cache=True)
@@ -375,6 +473,40 @@ def pcg_spectral(eta_c, eta_n, alpha, b, x, rtol, maxiter, prec, work):
         rz = rz_new
 
 
+def pcg_spectral_flexible(eta_c, eta_n, alpha, b, x, rtol, maxiter, prec, work):
+    """:func:`pcg_spectral` in fused passes with the Polak-Ribiere beta
+    ``(r_new - r_old) . z_new / (r_old . z_old)``, for a preconditioner that is
+    symmetric only to its round-off (``SpectralPreconditioner(precision="single")``);
+    with an exactly symmetric one it is the same iteration in exact arithmetic.
+
+    ``work`` is (5, b.size).  One iteration: one fused stencil pass with its dot
+    product, one fused update with r.r, one preconditioner application with both its
+    dot products, one direction update.
+    """
+    r, z, p, q, r_old = work
+    _apply(eta_c, eta_n, alpha, x, q)
+    np.subtract(b, q, out=r)
+    tol2 = rtol * rtol * _dot(b, b)
+    rr = _dot(r, r)
+    if rr <= tol2:
+        return 0
+    r_old.fill(0.0)
+    rz, _ = prec.apply_dots(r, r_old, z)
+    p[:] = z
+    it = 0
+    while True:
+        if it >= maxiter:
+            return -1
+        pq = _apply_dot(eta_c, eta_n, alpha, p, q)
+        rr = _cg_step_keep(x, r, r_old, p, q, rz / pq)
+        it += 1
+        if rr <= tol2:
+            return it
+        rz_new, rz_old = prec.apply_dots(r, r_old, z)
+        _cg_direction(p, z, (rz_new - rz_old) / rz)
+        rz = rz_new
+
+
 class ViscousOperator:
     """CSR matrix ``A = alpha I - D[eta]`` on a fixed pattern, refilled in place.
 
@@ -427,10 +559,19 @@ class ViscousSolver:
         docs/performance.md).
     rtol : float
         CG tolerance relative to ``|r|``.
+    fft_precision : {"single", "double"}
+        Precision of the FFT preconditioner's transforms (see
+        :class:`SpectralPreconditioner`); "single" runs the fused flexible CG
+        (:func:`pcg_spectral_flexible`), "double" the exact inverse in
+        :func:`pcg_spectral` (the previous default).
     """
 
     def __init__(self, L, kind="auto", rtol=1e-4, maxiter=500, rebuild_eta_change=0.3,
-                 rebuild_iter_factor=2.0, fft_above=100.0, eta0=None):
+                 rebuild_iter_factor=2.0, fft_above=100.0, eta0=None, fft_precision="single"):
+        if fft_precision not in FFT_PRECISIONS:
+            raise ValueError(f"fft_precision must be one of {FFT_PRECISIONS}, "
+                             f"got {fft_precision!r}")
+        self.fft_precision = fft_precision
         self._op = None  # the CSR matrix, built on first use (AMG only)
         self.kind = kind
         self.rtol = rtol
@@ -576,15 +717,15 @@ class ViscousSolver:
 
     def _solve_fft(self, eta_c, eta_n, alpha, dt, r):
         if self._prec is None:
-            self._prec = SpectralPreconditioner(eta_c.shape[0])
-            self._work_fft = np.empty((4, r.size))
+            self._prec = SpectralPreconditioner(eta_c.shape[0], precision=self.fft_precision)
+            self._work_fft = np.empty((5 if self.fft_precision == "single" else 4, r.size))
         eta0 = self.eta0
         if eta0 is None:
             eta0 = float(np.sqrt(max(eta_c.max(), eta_n.max()) * min(eta_c.min(), eta_n.min())))
         self._prec.set(alpha, eta0)
         x = self._warm_start(r, dt)
-        it = pcg_spectral(eta_c, eta_n, alpha, r, x, self.rtol, self.maxiter, self._prec,
-                          self._work_fft)
+        cg = pcg_spectral_flexible if self.fft_precision == "single" else pcg_spectral
+        it = cg(eta_c, eta_n, alpha, r, x, self.rtol, self.maxiter, self._prec, self._work_fft)
         if it < 0:
             it = self.maxiter
             log.warning("viscous FFT-CG stopped after %d iterations", it)

@@ -91,12 +91,14 @@ class FPD(Method):
         self.nstep = 0
         self._fpart = np.zeros_like(self.pos)
         self._ftot = np.zeros_like(self.pos)
-        self.prof = Profiles(L, self.radius, self.xi, self.eta_s, self.eta_p)
+        self.prof = Profiles(L, self.radius, self.xi, self.eta_s, self.eta_p,
+                             kind=case.solver.profile)
         self.prof.update(self._wrapped())
         s = case.solver
         self.solver = ViscousSolver(L, kind=case.solver_kind, rtol=s.rtol, maxiter=s.maxiter,
                                     rebuild_eta_change=s.rebuild_eta_change,
-                                    rebuild_iter_factor=s.rebuild_iter_factor)
+                                    rebuild_iter_factor=s.rebuild_iter_factor,
+                                    fft_precision=s.fft_precision)
         self.fluid = Fluid(L, self.rho, self.scheme, self.solver,
                            rotational=PROJECTIONS[s.projection])
         self._fx, self._fy = np.zeros((L, L)), np.zeros((L, L))
@@ -111,7 +113,8 @@ class FPD(Method):
             make = (lambda: ViscousSolver(L, kind=case.solver_kind, rtol=s.rtol,
                                           maxiter=s.maxiter,
                                           rebuild_eta_change=s.rebuild_eta_change,
-                                          rebuild_iter_factor=s.rebuild_iter_factor))
+                                          rebuild_iter_factor=s.rebuild_iter_factor,
+                                    fft_precision=s.fft_precision))
             self._constraint = Constraint(
                 [np.zeros(2 * L * L) for _ in range(k)], self._probe_average,
                 [d.V, 0.0][:k], [make() for _ in range(k)])
