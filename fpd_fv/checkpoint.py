@@ -14,6 +14,7 @@ extended), ``progress_every`` and ``log_every``.
 from __future__ import annotations
 
 import hashlib
+import logging
 import json
 import math
 import os
@@ -33,10 +34,24 @@ PREV = "checkpoint.prev.npz"
 _FREE_KEYS = ("t_end", "progress_every", "log_every")
 
 
-def fingerprint(case) -> str:
+#: keys added to the resolved case after checkpoints were first written, by section
+#: (0.1.0.dev0, session 15: the step's kernels).  A checkpoint whose fingerprint is
+#: that of the case without them was written by an earlier version for the same
+#: case.toml: it resumes, with a warning that the rest of the run uses the current
+#: kernels.
+LATER_KEYS = {"solver": ("fft_precision", "profile", "position_update")}
+
+
+def fingerprint(case, legacy: bool = False) -> str:
+    """Hash of the resolved case less the keys free to change on resume
+    (``legacy``: less :data:`LATER_KEYS` too, as an earlier version resolved it)."""
     d = json.loads(json.dumps(case.to_dict()))
     for k in _FREE_KEYS:
         d.get("run", {}).pop(k, None)
+    if legacy:
+        for section, keys in LATER_KEYS.items():
+            for k in keys:
+                d.get(section, {}).pop(k, None)
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -158,6 +173,16 @@ def load(outdir, case, template: dict | None = None, apply=None):
         try:
             meta, state = _read(path)
             if isinstance(meta, dict) and "case_fingerprint" in meta \
+                    and meta.get("case_fingerprint") != fingerprint(case) \
+                    and meta.get("case_fingerprint") == fingerprint(case, legacy=True):
+                meta["legacy_schema"] = True
+                logging.getLogger("fpd_fv").warning(
+                    "output/%s was written by fpd_fv %s, before the [solver] keys %s; "
+                    "the run resumes with their current values %s", name,
+                    meta.get("version", "?"), ", ".join(LATER_KEYS["solver"]),
+                    ", ".join(f"{k} = {getattr(case.solver, k)!r}"
+                              for k in LATER_KEYS["solver"]))
+            elif isinstance(meta, dict) and "case_fingerprint" in meta \
                     and meta.get("case_fingerprint") != fingerprint(case):
                 raise CheckpointError(
                     f"output/{name} was written for a different case.toml (only [run] t_end, "

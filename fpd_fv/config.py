@@ -21,7 +21,8 @@ The schema (lattice units: spacing 1, time rho/eta_s)::
     [run]       t_end, dt, dt_init, dt_max, cfl, max_disp, dt_growth, transient,
                 progress_every, log_every
     [solver]    rtol, maxiter, rebuild_eta_change, rebuild_iter_factor, projection,
-                fft_precision = "single"|"double", profile = "table"|"exact"
+                fft_precision = "single"|"double", profile = "table"|"exact",
+                position_update = "trapezoidal"|"euler"
     [rd]        zeta_A, zeta_B      (optional RD friction overrides; absent: the
                                      drag table, fpd_fv.friction)
 
@@ -80,6 +81,8 @@ PROJECTIONS = ("rotational", "standard")
 FFT_PRECISIONS = ("single", "double")
 #: profile samplers (fpd_fv.profile.KINDS)
 PROFILE_KINDS = ("table", "exact")
+#: FPD particle updates (fpd_fv.methods.fpd.POSITION_UPDATES)
+POSITION_UPDATES = ("trapezoidal", "euler")
 
 #: The published explicit FPD step (docs/physics.md §7.8) and its fraction of the diffusion limit.
 EXPLICIT_DT = 0.004
@@ -207,6 +210,9 @@ class Solver:
     #: sampler of the particle profiles, fpd_fv.profile.KINDS ("exact": the previous
     #: default, one exp a sample)
     profile: str = "table"
+    #: particle update over a step, fpd_fv.methods.fpd.POSITION_UPDATES ("euler": the
+    #: previous default, R += dt V^{n+1})
+    position_update: str = "trapezoidal"
 
 
 @dataclass(frozen=True)
@@ -337,6 +343,7 @@ _SECTIONS: dict[str, tuple[type, tuple[_Key, ...]]] = {
         _Key("projection", "choice", "rotational", choices=PROJECTIONS),
         _Key("fft_precision", "choice", "single", choices=FFT_PRECISIONS),
         _Key("profile", "choice", "table", choices=PROFILE_KINDS),
+        _Key("position_update", "choice", "trapezoidal", choices=POSITION_UPDATES),
     )),
     "output": (Output, (
         _Key("probe_every", "int", 1, lo=1),
@@ -706,6 +713,9 @@ def _build(d: Mapping[str, Any], case_dir: Path | None, source: str) -> Case:
                        "correction belongs to the implicit scheme)")
     if scheme == "explicit":
         values["solver"]["projection"] = "standard"
+        if "position_update" not in (d.get("solver") or {}):
+            # the published scheme as published: R^{n+1} = R^n + dt V^{n+1}
+            values["solver"]["position_update"] = "euler"
     if method == "fpd" and scheme == "explicit":
         limit = fluid["rho"] / (4.0 * fluid["eta_p"])
         if run["dt"] is None:

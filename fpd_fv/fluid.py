@@ -45,7 +45,7 @@ iteration error.  Total momentum: every term of r sums to zero over the lattice
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .operators import advection_faces_to_faces, grad_center_to_faces, stress_div_faces_to_faces
 from .poisson import Projector
@@ -57,7 +57,7 @@ SCHEMES = ("implicit", "explicit")
 PROJECTIONS = {"standard": 0.0, "rotational": 1.0}
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _residual(adv_x, adv_y, fx, fy, sdx, sdy, gpx, gpy, rho, c1, c2, ex, ey, c3, dprev, out):
     """out = c1 E^n - c2 E^{n-1} + D v - grad p + c3 dv^{n-1}, flattened [x-faces, y-faces].
 
@@ -68,7 +68,7 @@ def _residual(adv_x, adv_y, fx, fy, sdx, sdy, gpx, gpy, rho, c1, c2, ex, ey, c3,
     """
     L = adv_x.shape[0]
     n = L * L
-    for i in range(L):
+    for i in prange(L):
         for j in range(L):
             k = i * L + j
             e = -rho * adv_x[i, j] + fx[i, j]
@@ -79,12 +79,12 @@ def _residual(adv_x, adv_y, fx, fy, sdx, sdy, gpx, gpy, rho, c1, c2, ex, ey, c3,
             ey[i, j] = e
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _store_increment(u, v, uold, vold, out):
     """out = [u - uold, v - vold] flattened; then uold, vold = u, v."""
     L = u.shape[0]
     n = L * L
-    for i in range(L):
+    for i in prange(L):
         for j in range(L):
             out[i * L + j] = u[i, j] - uold[i, j]
             out[n + i * L + j] = v[i, j] - vold[i, j]
@@ -92,11 +92,11 @@ def _store_increment(u, v, uold, vold, out):
             vold[i, j] = v[i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _add_increment(u, v, dvel, scale):
     L = u.shape[0]
     n = L * L
-    for i in range(L):
+    for i in prange(L):
         for j in range(L):
             u[i, j] += scale * dvel[i * L + j]
             v[i, j] += scale * dvel[n + i * L + j]

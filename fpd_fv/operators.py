@@ -1,7 +1,10 @@
 """Numba stencils on the periodic MAC grid (see :mod:`fpd_fv.grid` for the diagram).
 
 Every kernel is a pure ``@njit(cache=True)`` function over ``(L, L)`` float64 arrays
-that writes into the output arrays it is given and allocates nothing.  Names say
+that writes into the output arrays it is given and allocates nothing.  The stencils of
+the fluid step are parallel over lattice rows (Numba ``prange``): each row writes only
+its own entries and none sums, so the result is the same bit for bit for any number
+of threads.  Names say
 where the input lives and where the result lands.  All differences are the
 second-order central ones of the MAC scheme, in flux (conservative) form, so that
 sums over the periodic lattice telescope: the domain sum of every divergence,
@@ -11,25 +14,27 @@ momentum exactly zero.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
+
+from . import threads  # noqa: F401 - chooses the threading layer first
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def div_faces_to_center(u, v, out):
     """out[i,j] = (u[i+1,j] - u[i,j]) + (v[i,j+1] - v[i,j]): discrete divergence."""
     L = u.shape[0]
-    for i in range(L):
+    for i in prange(L):
         ip = i + 1 if i + 1 < L else 0
         for j in range(L):
             jp = j + 1 if j + 1 < L else 0
             out[i, j] = (u[ip, j] - u[i, j]) + (v[i, jp] - v[i, j])
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def grad_center_to_faces(p, outx, outy):
     """Gradient of a centre field onto x-faces (outx) and y-faces (outy)."""
     L = p.shape[0]
-    for i in range(L):
+    for i in prange(L):
         im = i - 1 if i > 0 else L - 1
         for j in range(L):
             jm = j - 1 if j > 0 else L - 1
@@ -37,11 +42,11 @@ def grad_center_to_faces(p, outx, outy):
             outy[i, j] = p[i, j] - p[i, jm]
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def sub_grad_center_to_faces(p, scale, u, v):
     """u -= scale * d_x p (x-faces), v -= scale * d_y p (y-faces), in place."""
     L = p.shape[0]
-    for i in range(L):
+    for i in prange(L):
         im = i - 1 if i > 0 else L - 1
         for j in range(L):
             jm = j - 1 if j > 0 else L - 1
@@ -74,7 +79,7 @@ def stress_div_row(u, v, eta_c, eta_n, i, outx, outy):
         outy[i, j] = (txy_r - txy_l) + (tyy_t - tyy_b)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def stress_div_faces_to_faces(u, v, eta_c, eta_n, outx, outy):
     """Divergence of the viscous stress eta (grad v + grad v^T), onto the faces.
 
@@ -83,11 +88,11 @@ def stress_div_faces_to_faces(u, v, eta_c, eta_n, outx, outy):
     outx = d_x tau_xx + d_y tau_xy  (x-faces),  outy = d_x tau_xy + d_y tau_yy (y-faces).
     This is the matrix-free twin of :class:`fpd_fv.viscous.ViscousOperator`.
     """
-    for i in range(u.shape[0]):
+    for i in prange(u.shape[0]):
         stress_div_row(u, v, eta_c, eta_n, i, outx, outy)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def advection_faces_to_faces(u, v, outx, outy):
     """Conservative advection div(v v) of the face velocities, onto the faces.
 
@@ -96,7 +101,7 @@ def advection_faces_to_faces(u, v, outx, outy):
     energy-conserving central MAC form).  The domain sums of outx and outy vanish.
     """
     L = u.shape[0]
-    for i in range(L):
+    for i in prange(L):
         ip = i + 1 if i + 1 < L else 0
         im = i - 1 if i > 0 else L - 1
         for j in range(L):

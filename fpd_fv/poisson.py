@@ -19,12 +19,16 @@ import numpy as np
 import scipy.fft as sfft
 
 from .operators import div_faces_to_center, sub_grad_center_to_faces
+from .threads import fft_workers
 
 
 class Projector:
-    """Projection onto discretely divergence-free face fields. Eigenvalues built once."""
+    """Projection onto discretely divergence-free face fields. Eigenvalues built once.
 
-    def __init__(self, L: int, workers: int = 1):
+    ``workers``: threads of the FFTs (None: Numba's thread count at the call,
+    :func:`fpd_fv.threads.fft_workers`)."""
+
+    def __init__(self, L: int, workers: int | None = None):
         self.L = L
         self.workers = workers
         k = np.arange(L)
@@ -37,9 +41,9 @@ class Projector:
 
     def solve_poisson(self, rhs: np.ndarray) -> np.ndarray:
         """phi with ``lap phi = rhs`` (zero mean; rhs must have zero mean)."""
-        h = sfft.rfft2(rhs, workers=self.workers)
+        h = sfft.rfft2(rhs, workers=fft_workers(self.workers))
         h *= self.inv_lam
-        return sfft.irfft2(h, s=rhs.shape, workers=self.workers)
+        return sfft.irfft2(h, s=rhs.shape, workers=fft_workers(self.workers))
 
     def project(self, u: np.ndarray, v: np.ndarray, dt_over_rho: float) -> np.ndarray:
         """Project (u, v) in place; return the pressure increment phi (centres)."""

@@ -49,6 +49,19 @@ def _configure_layer() -> None:
 _configure_layer()
 
 
+def fft_workers(workers: int | None = None) -> int:
+    """Threads for a ``scipy.fft`` call: ``workers`` when given, else the Numba thread
+    count of the moment (:func:`set_threads`), so that the FFTs of the preconditioner
+    and the projection use the threads the parallel loops use.  pocketfft splits the
+    independent 1D transforms between its threads and computes each the same way, so
+    the result is the same bit for bit for any count (tests/test_threads.py)."""
+    if workers is not None:
+        return workers
+    import numba
+
+    return numba.get_num_threads()
+
+
 def available_cores() -> int:
     """Cores this process may run on."""
     try:

@@ -49,6 +49,7 @@ from numba import njit, prange
 from . import threads  # noqa: F401 - chooses the threading layer first
 
 from .operators import stress_div_faces_to_faces, stress_div_row
+from .threads import fft_workers
 
 log = logging.getLogger("fpd_fv")
 
@@ -296,7 +297,7 @@ class SpectralPreconditioner:
     the same tolerances as the float64 one.  ``"double"`` is the exact inverse.
     """
 
-    def __init__(self, L: int, workers: int = 1, precision: str = "double"):
+    def __init__(self, L: int, workers: int | None = None, precision: str = "double"):
         if precision not in FFT_PRECISIONS:
             raise ValueError(f"precision must be one of {FFT_PRECISIONS}, got {precision!r}")
         self.L = L
@@ -352,36 +353,51 @@ class SpectralPreconditioner:
         L = self.L
         if self.single:
             self._r32[...] = r.reshape(2, L, L)
-            rh = sfft.rfft2(self._r32, workers=self.workers)
+            rh = sfft.rfft2(self._r32, workers=fft_workers(self.workers))
             zh = self._zh32
             _spectral_apply(rh[0], rh[1], self._dx32, self._dy32, self._inv_a32, self._c32,
                             zh[0], zh[1])
         else:
-            rh = sfft.rfft2(r.reshape(2, L, L), workers=self.workers)
+            rh = sfft.rfft2(r.reshape(2, L, L), workers=fft_workers(self.workers))
             zh = self._zh
             _spectral_apply(rh[0], rh[1], self.div_symbol_x, self.div_symbol_y, self.inv_a,
                             self.c, zh[0], zh[1])
-        return sfft.irfft2(zh, s=(L, L), workers=self.workers, overwrite_x=True)
+        return sfft.irfft2(zh, s=(L, L), workers=fft_workers(self.workers), overwrite_x=True)
 
     def apply_dots(self, r, r_old, out):
         """out = P^-1 r (float64, flat) and return (r . out, r_old . out), fused."""
         return _store_dots(self._transform(r).reshape(-1), r, r_old, out)
 
 
-@njit(cache=True)
+# The kernels of the flexible CG are parallel over the 2 L rows of length L of a flat
+# face vector (Numba prange); each dot product is summed within a row, then over the
+# rows in row order, so the result is the same bit for bit for any number of threads.
+
+@njit(cache=True, parallel=True)
 def _store_dots(z, r, r_old, out):
     """out = z (any float type, flat) and the dot products r . out, r_old . out."""
+    m = 2 * int(np.sqrt(out.size // 2) + 0.5)  # 2 L rows
+    w = out.size // m
+    part = np.empty((2, m))
+    for i in prange(m):
+        s = 0.0
+        so = 0.0
+        for k in range(i * w, (i + 1) * w):
+            zk = np.float64(z[k])
+            out[k] = zk
+            s += r[k] * zk
+            so += r_old[k] * zk
+        part[0, i] = s
+        part[1, i] = so
     s = 0.0
     so = 0.0
-    for k in range(out.size):
-        zk = np.float64(z[k])
-        out[k] = zk
-        s += r[k] * zk
-        so += r_old[k] * zk
+    for i in range(m):
+        s += part[0, i]
+        so += part[1, i]
     return s, so
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _apply_dot(eta_c, eta_n, alpha, x, out):
     """out = alpha x - D[eta] x (as :func:`_apply`) and return x . out, fused."""
     L = eta_c.shape[0]
@@ -390,26 +406,42 @@ def _apply_dot(eta_c, eta_n, alpha, x, out):
     v = x[n:].reshape(L, L)
     ox = out[:n].reshape(L, L)
     oy = out[n:].reshape(L, L)
-    stress_div_faces_to_faces(u, v, eta_c, eta_n, ox, oy)
+    part = np.empty(L)
+    for i in prange(L):
+        stress_div_row(u, v, eta_c, eta_n, i, ox, oy)
+        s = 0.0
+        for c in range(2):
+            o0 = c * n + i * L
+            for k in range(o0, o0 + L):
+                o = alpha * x[k] - out[k]
+                out[k] = o
+                s += x[k] * o
+        part[i] = s
     s = 0.0
-    for k in range(2 * n):
-        o = alpha * x[k] - out[k]
-        out[k] = o
-        s += x[k] * o
+    for i in range(L):
+        s += part[i]
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _cg_step_keep(x, r, r_old, p, q, a):
     """r_old = r; x += a p, r -= a q; returns r.r (one fused pass)."""
+    m = 2 * int(np.sqrt(x.size // 2) + 0.5)
+    w = x.size // m
+    part = np.empty(m)
+    for i in prange(m):
+        s = 0.0
+        for k in range(i * w, (i + 1) * w):
+            x[k] += a * p[k]
+            rk = r[k]
+            r_old[k] = rk
+            rk -= a * q[k]
+            r[k] = rk
+            s += rk * rk
+        part[i] = s
     s = 0.0
-    for k in range(x.size):
-        x[k] += a * p[k]
-        rk = r[k]
-        r_old[k] = rk
-        rk -= a * q[k]
-        r[k] = rk
-        s += rk * rk
+    for i in range(m):
+        s += part[i]
     return s
 
 
@@ -425,10 +457,10 @@ def _cg_step(x, r, p, q, a):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _cg_direction(p, z, beta):
     """p = z + beta p."""
-    for k in range(p.size):
+    for k in prange(p.size):
         p[k] = z[k] + beta * p[k]
 
 

@@ -30,7 +30,8 @@ shared machine are noisy), each a median over repeats with its spread [min, max]
    burns, and whether both thread counts give the same bits; "omp-default+load" is the
    default layer beside a competing process that keeps one core busy.
 6. Dense FPD throughput (Phi = 0.65, F = 0.5) at L = 64, 128, 256 (quick: 64, 128):
-   the current default against the previous one (standard correction, Jacobi-CG,
+   the current default against the previous one (sessions 11-14: exact profile,
+   float64 FFT preconditioner) and the old one (standard correction, Jacobi-CG,
    dt_max = 1), side by side from the same developed state, and the one-core cost of
    1e6 simulated time units of each (scripts/bench_dense.py).
 7. The cost of a prescribed probe velocity ([drive] mode = "velocity"): a dense FPD
@@ -561,11 +562,13 @@ def threads_worker(L, phi, steps, repeats):
             "idle_cpu_s_per_s": idle_cpu / 0.5, "bit_identical": bool(same)}
 
 
-def fig5(Ls, phi, steps, repeats):
+def fig5(Ls, phi, steps, repeats, layers=None):
     import os
 
     rows = []
     for name, env in LAYERS:
+        if layers and name not in layers:
+            continue
         for L in Ls:
             e = {k: v for k, v in os.environ.items()
                  if k not in ("NUMBA_THREADING_LAYER", "OMP_WAIT_POLICY", "GOMP_SPINCOUNT",
@@ -607,9 +610,10 @@ def fig6(Ls, repeats, seconds):
     for L in Ls:
         rows.append(bench_dense.bench(L, 0.65, 2000.0, repeats, seconds))
         x = rows[-1]
-        print(f"  fig 6 L = {L}: old {x['old']['sim_per_wall']:.3g}, new "
-              f"{x['new']['sim_per_wall']:.3g} sim t / wall s, new/old "
-              f"{x['ratio']['median']:.1f} [{x['ratio']['min']:.1f}, {x['ratio']['max']:.1f}]",
+        q = x["ratio_previous"]
+        print(f"  fig 6 L = {L}: old {x['old']['sim_per_wall']:.3g}, previous "
+              f"{x['previous']['sim_per_wall']:.3g}, new {x['new']['sim_per_wall']:.3g} sim t "
+              f"/ wall s, new/previous {q['median']:.2f} [{q['min']:.2f}, {q['max']:.2f}]",
               flush=True)
     return rows
 
@@ -717,16 +721,20 @@ def print_report(R):
                   f"{fmt(x['ms_2']):>22} {fmt(x['speedup']):>20} "
                   f"{x['idle_cpu_s_per_s']:>9.2f} {str(x['bit_identical']):>9}")
     if "fig6" in R:
-        print("\nFigure 6: dense FPD (phi = 0.65, F = 0.5), previous default (standard "
-              "correction, Jacobi-CG, dt_max = 1) against the current one, one core")
-        print("| L | N | old sim t/s | new sim t/s | new/old | old core-h per 1e6 tau "
-              "| new core-h per 1e6 tau |")
-        print("|---|---|---|---|---|---|---|")
+        print("\nFigure 6: dense FPD (phi = 0.65, F = 0.5), the old default (standard "
+              "correction, Jacobi-CG, dt_max = 1) and the previous one (exact profile, "
+              "float64 FFT preconditioner) against the current one, one core")
+        print("| L | N | old sim t/s | previous sim t/s | new sim t/s | new/previous | new/old "
+              "| previous core-h per 1e6 tau | new core-h per 1e6 tau |")
+        print("|---|---|---|---|---|---|---|---|---|")
         for x in R["fig6"]:
-            o, n, q = x["old"], x["new"], x["ratio"]
-            print(f"| {x['L']} | {x['N']} | {o['sim_per_wall']:.3g} | {n['sim_per_wall']:.3g} "
-                  f"| {q['median']:.1f} [{q['min']:.1f}, {q['max']:.1f}] | "
-                  f"{o['core_hours_1e6']:.2f} | {n['core_hours_1e6']:.2f} |")
+            o, p_, n = x["old"], x["previous"], x["new"]
+            qp, qo = x["ratio_previous"], x["ratio_old"]
+            print(f"| {x['L']} | {x['N']} | {o['sim_per_wall']:.3g} | "
+                  f"{p_['sim_per_wall']:.3g} | {n['sim_per_wall']:.3g} "
+                  f"| {qp['median']:.2f} [{qp['min']:.2f}, {qp['max']:.2f}] "
+                  f"| {qo['median']:.1f} [{qo['min']:.1f}, {qo['max']:.1f}] | "
+                  f"{p_['core_hours_1e6']:.2f} | {n['core_hours_1e6']:.2f} |")
     if "fig7" in R:
         print("\nFigure 7: prescribed probe velocity, step cost over the force-driven "
               "step (Phi = 0.65, same developed state)")
@@ -760,6 +768,10 @@ def main(argv=None):
     ap.add_argument("--memory-worker", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--phi", type=float, default=0.6, help=argparse.SUPPRESS)
     ap.add_argument("--threads-worker", type=int, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--fig5-L", type=int, nargs="+", default=None,
+                    help="figure 5's box sizes (default 64 128 256 512; quick: to 256)")
+    ap.add_argument("--layers", nargs="+", default=None, choices=[n for n, _ in LAYERS],
+                    help="figure 5's threading layers (default: all)")
     ap.add_argument("--steps", type=int, default=10, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.memory_worker is not None:
@@ -809,8 +821,8 @@ def main(argv=None):
             R["fig7"] = fig7([64, 128] if a.quick else [64, 128, 256], reps,
                              10 if a.quick else 30)
     if 5 in only:
-        R["fig5"] = fig5([64, 128, 256] + ([] if a.quick else [512]), 0.6,
-                         5 if a.quick else 10, reps)
+        Ls = a.fig5_L or [64, 128, 256] + ([] if a.quick else [512])
+        R["fig5"] = fig5(Ls, 0.6, 5 if a.quick else 10, reps, a.layers)
     print_report(R)
     with open(a.json, "w", encoding="utf-8") as f:
         json.dump(R, f, indent=2, default=float)

@@ -10,9 +10,17 @@ shared window measure the scheme.
 Settings compared (all through the adaptive rule of the run loop: growth 1.1 from
 dt = 1 at the window start, cfl 0.5, max_disp 0.1, capped at dt_max):
 
-- ``ref``: rotational correction, dt_max = 0.25;
-- ``old``: the previous default (standard correction, Jacobi-CG, dt_max = 1);
-- ``rot-<dt>``: rotational correction, automatic solver, dt_max = dt;
+- ``ref``: rotational correction, dt_max = 0.25 (the previous kernels: exact
+  profile, float64 FFT preconditioner);
+- ``old``: the default before the rotational correction (standard correction,
+  Jacobi-CG, dt_max = 1);
+- ``rot-<dt>``: the current default (trapezoidal particle update, tabulated profile,
+  float32 preconditioner), dt_max = dt;
+- ``eul-<dt>``: the current kernels with the Euler particle update
+  (``[solver] position_update = "euler"``), dt_max = dt;
+- ``prev-<dt>``: the default of sessions 11-14 (``[solver] profile = "exact"``,
+  ``fft_precision = "double"``, ``position_update = "euler"``), dt_max = dt;
+- ``rtol<r>-<dt>``: the current kernels with ``[solver] rtol = r``, dt_max = dt;
 - ``std-<dt>``: standard correction, automatic solver, dt_max = dt.
 
 Chained windows (``--chain K``): one window compares two trajectories that, in a
@@ -53,10 +61,10 @@ from fpd_fv.timestep import TimeStep
 GROWTH, CFL, MAX_DISP = 1.1, 0.5, 0.1
 
 
-def model(L, phi, projection, solver, seed=1):
+def model(L, phi, projection, solver, seed=1, **solver_keys):
     case = Case.from_dict({"system": {"L": L, "phi": phi, "seed": seed},
                            "method": {"solver": solver},
-                           "solver": {"projection": projection}})
+                           "solver": {"projection": projection, **solver_keys}})
     pos, radius, _ = initial_state(case)
     return get_method("fpd")(case, pos, radius, interactions_for(case, radius))
 
@@ -75,20 +83,31 @@ def advance(m, T, dt_max, dt=0.05):
     return m.pos[0, 0] - x0, n, iters / max(n, 1)
 
 
-SETTINGS = {"ref": ("rotational", "auto", 0.25), "old": ("standard", "jacobi", 1.0)}
+#: the previous default kernels ([solver] keys)
+PREVIOUS = {"profile": "exact", "fft_precision": "double", "position_update": "euler"}
+SETTINGS = {"ref": ("rotational", "auto", 0.25, PREVIOUS),
+            "old": ("standard", "jacobi", 1.0, PREVIOUS)}
 
 
-def settings(dts):
+def settings(dts, rtols=()):
+    """name -> (projection, solver, dt_max, other [solver] keys)."""
     out = dict(SETTINGS)
     for d in dts:
-        out[f"rot-{d:g}"] = ("rotational", "auto", d)
+        out[f"rot-{d:g}"] = ("rotational", "auto", d, {})
+    for d in dts:
+        out[f"eul-{d:g}"] = ("rotational", "auto", d, {"position_update": "euler"})
+    for d in dts:
+        out[f"prev-{d:g}"] = ("rotational", "auto", d, PREVIOUS)
+    for r in rtols:
+        for d in dts:
+            out[f"rtol{r:g}-{d:g}"] = ("rotational", "auto", d, {"rtol": r})
     for d in dts:
         if d <= 8:
-            out[f"std-{d:g}"] = ("standard", "auto", d)
+            out[f"std-{d:g}"] = ("standard", "auto", d, PREVIOUS)
     return out
 
 
-def window(L, phi, T, t_dev, dts, seed=1, only=None):
+def window(L, phi, T, t_dev, dts, seed=1, only=None, rtols=()):
     dev = model(L, phi, "rotational", "auto", seed)
     t0 = time.perf_counter()
     advance(dev, t_dev, 16.0)
@@ -96,10 +115,10 @@ def window(L, phi, T, t_dev, dts, seed=1, only=None):
     rows = []
     print(f"# L={L} phi={phi}: developed to t={dev.t:g} in {time.perf_counter() - t0:.0f} s",
           file=sys.stderr, flush=True)
-    for name, (proj, solver, dt_max) in settings(dts).items():
+    for name, (proj, solver, dt_max, extra) in settings(dts, rtols).items():
         if only is not None and name not in only and name != "ref":
             continue
-        m = model(L, phi, proj, solver, seed)
+        m = model(L, phi, proj, solver, seed, **extra)
         m.load_state_dict({k: v.copy() for k, v in state.items()})
         t0 = time.perf_counter()
         dx, n, it = advance(m, T, dt_max, dt=min(1.0, dt_max))
@@ -123,23 +142,23 @@ def window(L, phi, T, t_dev, dts, seed=1, only=None):
     return rows
 
 
-def chained(L, phi, T, K, t_dev, dts, seed=1, only=None):
+def chained(L, phi, T, K, t_dev, dts, seed=1, only=None, rtols=()):
     """K windows of length T along the reference trajectory; every setting restarts
     from the reference state at each window's start.  One row per setting."""
     dev = model(L, phi, "rotational", "auto", seed)
     advance(dev, t_dev, 16.0)
-    sets = {k: v for k, v in settings(dts).items()
+    sets = {k: v for k, v in settings(dts, rtols).items()
             if k != "ref" and (only is None or k in only)}
-    ref_proj, ref_solver, ref_dt = SETTINGS["ref"]
-    ref = model(L, phi, ref_proj, ref_solver, seed)
+    ref_proj, ref_solver, ref_dt, ref_extra = SETTINGS["ref"]
+    ref = model(L, phi, ref_proj, ref_solver, seed, **ref_extra)
     ref.load_state_dict({k: np.array(v, copy=True) for k, v in dev.state_dict().items()})
     dref, diffs = [], {k: [] for k in sets}
     walls = {k: 0.0 for k in sets}
     steps = {k: 0 for k in sets}
     for w in range(K):
         start = {k: np.array(v, copy=True) for k, v in ref.state_dict().items()}
-        for name, (proj, solver, dt_max) in sets.items():
-            m = model(L, phi, proj, solver, seed)
+        for name, (proj, solver, dt_max, extra) in sets.items():
+            m = model(L, phi, proj, solver, seed, **extra)
             m.load_state_dict({k: v.copy() for k, v in start.items()})
             t0 = time.perf_counter()
             dx, n, _ = advance(m, T, dt_max, dt=min(1.0, dt_max))
@@ -154,7 +173,7 @@ def chained(L, phi, T, K, t_dev, dts, seed=1, only=None):
               + " ".join(f"{k} {diffs[k][-1]:+.2e}" for k in sets), file=sys.stderr, flush=True)
     total = float(np.sum(dref))
     rows = []
-    for name, (proj, solver, dt_max) in sets.items():
+    for name, (proj, solver, dt_max, _) in sets.items():
         d = np.array(diffs[name])
         rows.append(dict(L=L, phi=phi, N=ref.N, seed=seed, t_dev=t_dev, T=T, K=K,
                          setting=name, projection=proj, solver=solver, dt_max=dt_max,
@@ -174,6 +193,8 @@ def main(argv=None):
     ap.add_argument("--t-dev", type=float, default=5000.0, help="development time")
     ap.add_argument("--dts", type=float, nargs="+", default=[4.0, 8.0, 16.0, 32.0])
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--rtols", type=float, nargs="*", default=[],
+                    help="also the current kernels at these [solver] rtol (rtol<r>-<dt>)")
     ap.add_argument("--settings", nargs="+", default=None,
                     help="run only these settings (the reference always), e.g. old rot-16")
     ap.add_argument("--out", type=Path, default=None, help="CSV file (appended to)")
@@ -187,7 +208,8 @@ def main(argv=None):
             for L in a.L:
                 T = a.T or {64: 4000.0, 128: 3000.0}.get(L, 2000.0)
                 for phi in a.phi:
-                    new = chained(L, phi, T, a.chain, a.t_dev, a.dts, a.seed, a.settings)
+                    new = chained(L, phi, T, a.chain, a.t_dev, a.dts, a.seed, a.settings,
+                                  a.rtols)
                     rows += new
                     if a.out is not None:
                         exists = a.out.exists()
@@ -208,7 +230,7 @@ def main(argv=None):
         for L in a.L:
             T = a.T or {64: 4000.0, 128: 3000.0}.get(L, 2000.0)
             for phi in a.phi:
-                new = window(L, phi, T, a.t_dev, a.dts, a.seed, a.settings)
+                new = window(L, phi, T, a.t_dev, a.dts, a.seed, a.settings, a.rtols)
                 rows += new
                 if a.out is not None:
                     exists = a.out.exists()

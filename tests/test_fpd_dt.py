@@ -85,3 +85,40 @@ def test_stability_bound_of_the_rotational_factor():
         assert _bounded(state, 1.0, dt_max)
         assert _bounded(state, 2.0, dt_max)
     assert not _bounded(state, 3.0, 16.0)
+
+
+def _lone_probe_travel(position_update, dt, T=40.0, L=32):
+    """Probe displacement of a lone probe pulled from rest (F = 0.5) over T."""
+    case = Case.from_dict({"system": {"L": L}, "drive": {"F": 0.5},
+                           "solver": {"position_update": position_update, "rtol": 1e-10}})
+    pos, radius, _ = initial_state(case)
+    m = get_method("fpd")(case, pos, radius, interactions_for(case, radius))
+    for _ in range(int(round(T / dt))):
+        m.step(dt)
+    return m.pos[0, 0] - pos[0, 0]
+
+
+def test_trapezoidal_particle_update_is_second_order():
+    """R^{n+1} = R^n + dt (V^n + V^{n+1})/2 integrates the particle velocity at
+    second order, R^n + dt V^{n+1} at first: on a lone probe accelerating from rest
+    (its velocity relaxes over ~rho a^2/eta, comparable to T = 40) the fitted slopes
+    of the displacement error in dt are 2 and 1 (measured 2.09, 1.93 and 0.95, 0.91
+    over dt = 0.5, 1, 2 against dt = 1/32), and at dt = 0.5 the trapezoid's error is
+    33x smaller."""
+    ref = _lone_probe_travel("trapezoidal", 1.0 / 32.0)
+    dts = np.array([0.5, 1.0, 2.0])
+    err = {pu: np.array([abs(_lone_probe_travel(pu, dt) - ref) for dt in dts])
+           for pu in ("trapezoidal", "euler")}
+    slope = {pu: np.polyfit(np.log(dts), np.log(e), 1)[0] for pu, e in err.items()}
+    assert slope["trapezoidal"] == pytest.approx(2.0, abs=0.15), slope
+    assert slope["euler"] == pytest.approx(1.0, abs=0.15), slope
+    assert err["trapezoidal"][0] < err["euler"][0] / 20
+
+
+def test_position_update_defaults_per_scheme():
+    assert Case.from_dict({}).solver.position_update == "trapezoidal"
+    # the explicit scheme is the published one, Euler's update included
+    assert Case.from_dict({"method": {"scheme": "explicit"}}).solver.position_update == "euler"
+    c = Case.from_dict({"method": {"scheme": "explicit"},
+                        "solver": {"position_update": "trapezoidal"}})
+    assert c.solver.position_update == "trapezoidal"

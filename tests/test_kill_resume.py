@@ -110,3 +110,36 @@ def test_sigterm_writes_checkpoint_and_exits_cleanly(tmp_path):
     assert p.returncode == 128 + signal.SIGTERM
     assert "checkpoint written" in err.decode()
     assert not (case / "output" / "run.lock").exists()
+
+
+def test_checkpoint_of_an_earlier_schema_resumes_and_a_changed_case_does_not(tmp_path):
+    """A checkpoint written before the [solver] keys of checkpoint.LATER_KEYS existed
+    (its fingerprint is that of the case without them) resumes, with one warning;
+    one of a case that differs in anything else is still refused."""
+    from fpd_fv import checkpoint
+    from fpd_fv.cli import main
+    from fpd_fv.config import load_case
+
+    d = write_case(tmp_path / "c", method="fpd", L=32, phi=0.0, t_end=0.3)
+    assert main([str(d)]) == 0
+    case = load_case(d)
+    for name in ("checkpoint.npz", "checkpoint.prev.npz"):
+        path = d / "output" / name
+        if not path.exists():
+            continue
+        with np.load(path) as z:
+            arrays = {k: z[k] for k in z.files}
+        meta = json.loads(str(arrays.pop("__meta__")))
+        meta["case_fingerprint"] = checkpoint.fingerprint(case, legacy=True)
+        with open(path, "wb") as fh:
+            np.savez(fh, __meta__=np.array(json.dumps(meta)), **arrays)
+    text = (d / "case.toml").read_text()
+    (d / "case.toml").write_text(text.replace("t_end = 0.3", "t_end = 0.5"))
+    p = run(d)
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err.decode()
+    assert "before the [solver] keys fft_precision, profile, position_update" in err.decode()
+    # a case that differs in a key an earlier version knew is refused as before
+    (d / "case.toml").write_text(text.replace("t_end = 0.3", "t_end = 0.7")
+                                 .replace("F = 0.5", "F = 0.25"))
+    assert main([str(d)]) == 2

@@ -14,7 +14,7 @@ from fpd_fv import threads
 from fpd_fv.cli import main
 from fpd_fv.config import Case
 from fpd_fv.methods.fpd import FPD
-from fpd_fv.profile import CUT, Profiles
+from fpd_fv.profile import CUT, TABLE_ERROR, Profiles
 from fpd_fv.simulation import initial_state, interactions_for
 from fpd_fv.viscous import ViscousOperator, pcg_jacobi
 
@@ -75,8 +75,9 @@ def _profile_reference(pos, radius, xi, L):
 
 
 @two_threads
+@pytest.mark.parametrize("kind, tol", [("exact", 1e-13), ("table", 4 * TABLE_ERROR)])
 def test_parallel_profiles_match_brute_force_and_are_thread_count_independent(
-        restore_threads):
+        kind, tol, restore_threads):
     L, xi = 64, 1.0
     rng = np.random.default_rng(3)
     pos = rng.uniform(0, L, (12, 2))
@@ -85,7 +86,7 @@ def test_parallel_profiles_match_brute_force_and_are_thread_count_independent(
     res = {}
     for n in (1, 2):
         numba.set_num_threads(n)
-        pr = Profiles(L, radius, xi, 1.0, 50.0)
+        pr = Profiles(L, radius, xi, 1.0, 50.0, kind=kind)
         pr.update(pos)
         u = np.sin(2 * math.pi * np.arange(L) / L)[:, None] * np.ones((1, L))
         vel = pr.average(u, 0.5 * u.T.copy(), np.empty((12, 2)))
@@ -94,12 +95,15 @@ def test_parallel_profiles_match_brute_force_and_are_thread_count_independent(
     for a, b in zip(res[1], res[2]):
         assert np.array_equal(a, b)
     ref_c, ref_n = _profile_reference(pos, radius, xi, L)
-    assert np.abs(res[1][0] - ref_c).max() < 1e-13
-    assert np.abs(res[1][1] - ref_n).max() < 1e-13
+    assert np.abs(res[1][0] - ref_c).max() < tol
+    assert np.abs(res[1][1] - ref_n).max() < tol
 
 
 @two_threads
-def test_dense_fpd_steps_are_bit_identical_for_1_and_2_threads(restore_threads):
+@pytest.mark.parametrize("dt, kind", [(1.0, "jacobi"), (16.0, "fft")])
+def test_dense_fpd_steps_are_bit_identical_for_1_and_2_threads(dt, kind, restore_threads):
+    """dt = 1: the parallel Jacobi-CG; dt = 16: the FFT-CG (parallel stencils and
+    reductions, FFTs on as many workers as threads) of the dense default."""
     c = Case.from_dict({"method": "fpd", "system": {"L": 64, "phi": 0.5, "seed": 4},
                         "drive": {"F": 0.5}})
     out = {}
@@ -107,8 +111,11 @@ def test_dense_fpd_steps_are_bit_identical_for_1_and_2_threads(restore_threads):
         numba.set_num_threads(n)
         pos, radius, _ = initial_state(c)
         m = FPD(c, pos, radius, interactions_for(c, radius))
+        h = 1.0
         for _ in range(15):
-            m.step(1.0)
+            m.step(h)
+            h = min(dt, 1.5 * h)
+        assert m.fluid.solver.last_kind == kind
         out[n] = (m.pos.copy(), m.fluid.u.copy(), m.fluid.p.copy())
     for a, b in zip(out[1], out[2]):
         assert np.array_equal(a, b)

@@ -14,7 +14,11 @@ One step from t^n (fields u, v, p; profiles at R^n) to t^{n+1}:
    is SBDF2 (viscous stress implicit, u and v coupled; advection and forces
    extrapolated), "explicit" forward Euler (the published scheme); then the
    incremental FFT projection;
-5. V^{n+1} = profile average of v^{n+1};  R^{n+1} = R^n + dt V^{n+1}; resample profiles.
+5. V^{n+1} = profile average of v^{n+1};  R^{n+1} = R^n + (dt/2) (V^n + V^{n+1})
+   ("trapezoidal", the default: V^n and V^{n+1} are the particle velocities at t^n and
+   t^{n+1}, so the displacement is second order in dt) or R^{n+1} = R^n + dt V^{n+1}
+   ("euler", the published form and the default of the explicit scheme; first order);
+   resample profiles.  V^0 = 0: the fluid starts at rest.
 
 Total momentum: every flux-form stencil sums to zero over the periodic lattice, the
 spread forces sum to F_i exactly and the counter force cancels F, the solver fixes
@@ -37,6 +41,9 @@ from ..friction import DragTable
 from ..profile import Profiles, shape_factors
 from ..viscous import ViscousSolver
 from .base import Method, StepInfo
+
+#: particle updates of the step (``[solver] position_update``; module docstring, 5.)
+POSITION_UPDATES = ("trapezoidal", "euler")
 
 
 @njit(cache=True)
@@ -91,6 +98,8 @@ class FPD(Method):
         self.nstep = 0
         self._fpart = np.zeros_like(self.pos)
         self._ftot = np.zeros_like(self.pos)
+        self.trapezoidal = case.solver.position_update == "trapezoidal"
+        self._vel_old = np.zeros_like(self.pos)
         self.prof = Profiles(L, self.radius, self.xi, self.eta_s, self.eta_p,
                              kind=case.solver.profile)
         self.prof.update(self._wrapped())
@@ -260,6 +269,7 @@ class FPD(Method):
         solid_x = prof.om2x[0] / prof.omx[0] * self._fpart[0, 0]
         solid_y = prof.om2y[0] / prof.omy[0] * self._fpart[0, 1]
         # 5. particles move with the new velocity averaged over their profiles
+        self._vel_old[:] = self.vel  # V^n
         prof.average(fl.u, fl.v, self.vel)
         if c is not None:  # held to round-off already: keep the deviation, then the
             # prescribed values themselves
@@ -267,7 +277,10 @@ class FPD(Method):
             dev = float(np.max(np.abs(self.vel[0, :k] - c.target)))
             self.constraint_residual = max(self.constraint_residual, dev)
             self.vel[0, :k] = c.target
-        self.pos += dt * self.vel
+        if self.trapezoidal:
+            self.pos += (0.5 * dt) * (self._vel_old + self.vel)
+        else:
+            self.pos += dt * self.vel
         prof.update(self._wrapped())
         self.t += dt
         self.nstep += 1
