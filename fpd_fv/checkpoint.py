@@ -39,7 +39,8 @@ _FREE_KEYS = ("t_end", "progress_every", "log_every")
 #: that of the case without them was written by an earlier version for the same
 #: case.toml: it resumes, with a warning that the rest of the run uses the current
 #: kernels.
-LATER_KEYS = {"solver": ("fft_precision", "profile", "position_update")}
+LATER_KEYS = {"solver": ("fft_precision", "profile", "position_update",
+                         "pressure_predictor", "rotational_factor")}
 
 
 def fingerprint(case, legacy: bool = False) -> str:

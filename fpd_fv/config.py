@@ -22,7 +22,8 @@ The schema (lattice units: spacing 1, time rho/eta_s)::
                 progress_every, log_every
     [solver]    rtol, maxiter, rebuild_eta_change, rebuild_iter_factor, projection,
                 fft_precision = "single"|"double", profile = "table"|"exact",
-                position_update = "trapezoidal"|"euler"
+                position_update = "trapezoidal"|"euler",
+                pressure_predictor = "extrapolated"|"constant", rotational_factor
     [rd]        zeta_A, zeta_B      (optional RD friction overrides; absent: the
                                      drag table, fpd_fv.friction)
 
@@ -83,15 +84,18 @@ FFT_PRECISIONS = ("single", "double")
 PROFILE_KINDS = ("table", "exact")
 #: FPD particle updates (fpd_fv.methods.fpd.POSITION_UPDATES)
 POSITION_UPDATES = ("trapezoidal", "euler")
+#: predictor pressures of the implicit step (fpd_fv.fluid.PRESSURE_PREDICTORS)
+PRESSURE_PREDICTORS = ("extrapolated", "constant")
 
 #: The published explicit FPD step (docs/physics.md §7.8) and its fraction of the diffusion limit.
 EXPLICIT_DT = 0.004
 EXPLICIT_DT_SAFETY = 0.8
 #: default [run] dt_max of FPD with host particles (phi > 0); 4.0 for the lone probe.
-#: With the rotational pressure correction and FFT-preconditioned CG, dt_max = 16 moves
-#: the probe within 0.1 % of dt = 0.25 on correlated windows of dense suspensions
-#: (scripts/dt_accuracy.py; docs/performance.md); the standard correction needed 1.
-DENSE_FPD_DT_MAX = 16.0
+#: With the extrapolated predictor pressure and the rotational correction, dt_max = 64
+#: moves the probe within 0.04 % of dt = 0.25 over one diameter of chained correlated
+#: windows (L = 64, 128; Phi = 0.5, 0.65, 0.7), where the previous scheme at 16 was
+#: 0.26-0.32 % off (scripts/dt_accuracy.py; docs/performance.md section 0b).
+DENSE_FPD_DT_MAX = 64.0
 
 
 # --------------------------------------------------------------------------- sections
@@ -213,6 +217,11 @@ class Solver:
     #: particle update over a step, fpd_fv.methods.fpd.POSITION_UPDATES ("euler": the
     #: previous default, R += dt V^{n+1})
     position_update: str = "trapezoidal"
+    #: pressure of the momentum predictor, fpd_fv.fluid.PRESSURE_PREDICTORS
+    #: ("constant": p^n, the previous default)
+    pressure_predictor: str = "extrapolated"
+    #: chi of the rotational correction p^{n+1} = p* + phi - chi eta div v*
+    rotational_factor: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -344,6 +353,8 @@ _SECTIONS: dict[str, tuple[type, tuple[_Key, ...]]] = {
         _Key("fft_precision", "choice", "single", choices=FFT_PRECISIONS),
         _Key("profile", "choice", "table", choices=PROFILE_KINDS),
         _Key("position_update", "choice", "trapezoidal", choices=POSITION_UPDATES),
+        _Key("pressure_predictor", "choice", "extrapolated", choices=PRESSURE_PREDICTORS),
+        _Key("rotational_factor", "float", 1.0, lo=0.0, lo_open=True, hi=2.0),
     )),
     "output": (Output, (
         _Key("probe_every", "int", 1, lo=1),
@@ -716,6 +727,14 @@ def _build(d: Mapping[str, Any], case_dir: Path | None, source: str) -> Case:
         if "position_update" not in (d.get("solver") or {}):
             # the published scheme as published: R^{n+1} = R^n + dt V^{n+1}
             values["solver"]["position_update"] = "euler"
+        if values["solver"]["pressure_predictor"] != "constant":
+            if "pressure_predictor" in (d.get("solver") or {}):
+                raise chk.fail(
+                    f"[solver] pressure_predictor = "
+                    f"{_show(values['solver']['pressure_predictor'])}: ",
+                    'must be "constant" with scheme = "explicit" (the extrapolated '
+                    "predictor belongs to the implicit scheme)")
+            values["solver"]["pressure_predictor"] = "constant"
     if method == "fpd" and scheme == "explicit":
         limit = fluid["rho"] / (4.0 * fluid["eta_p"])
         if run["dt"] is None:

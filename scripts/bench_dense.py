@@ -51,7 +51,8 @@ from fpd_fv.simulation import initial_state, interactions_for, single_threaded_b
 from fpd_fv.threads import set_threads
 from fpd_fv.timestep import TimeStep
 #: the previous default kernels ([solver] keys)
-PREVIOUS = {"profile": "exact", "fft_precision": "double", "position_update": "euler"}
+PREVIOUS = {"profile": "exact", "fft_precision": "double", "position_update": "euler",
+            "pressure_predictor": "constant", "rotational_factor": 1.0}
 SCHEMES = {
     "old": {"method": {"solver": "jacobi"},
             "solver": {"projection": "standard", **PREVIOUS}, "run": {"dt_max": 1.0}},

@@ -10,16 +10,18 @@ shared window measure the scheme.
 Settings compared (all through the adaptive rule of the run loop: growth 1.1 from
 dt = 1 at the window start, cfl 0.5, max_disp 0.1, capped at dt_max):
 
-- ``ref``: rotational correction, dt_max = 0.25 (the previous kernels: exact
-  profile, float64 FFT preconditioner);
+- ``ref``: the previous default (below, ``prev``) at dt_max = 0.25;
 - ``old``: the default before the rotational correction (standard correction,
   Jacobi-CG, dt_max = 1);
-- ``rot-<dt>``: the current default (trapezoidal particle update, tabulated profile,
-  float32 preconditioner), dt_max = dt;
+- ``rot-<dt>``: the current default (extrapolated predictor pressure, rotational
+  factor 0.5, trapezoidal particle update, tabulated profile, float32
+  preconditioner), dt_max = dt;
+- ``x<chi>-<dt>``: the current default with ``[solver] rotational_factor = chi``;
 - ``eul-<dt>``: the current kernels with the Euler particle update
   (``[solver] position_update = "euler"``), dt_max = dt;
 - ``prev-<dt>``: the default of sessions 11-14 (``[solver] profile = "exact"``,
-  ``fft_precision = "double"``, ``position_update = "euler"``), dt_max = dt;
+  ``fft_precision = "double"``, ``position_update = "euler"``, ``pressure_predictor =
+  "constant"``, ``rotational_factor = 1``), dt_max = dt;
 - ``rtol<r>-<dt>``: the current kernels with ``[solver] rtol = r``, dt_max = dt;
 - ``std-<dt>``: standard correction, automatic solver, dt_max = dt.
 
@@ -84,12 +86,13 @@ def advance(m, T, dt_max, dt=0.05):
 
 
 #: the previous default kernels ([solver] keys)
-PREVIOUS = {"profile": "exact", "fft_precision": "double", "position_update": "euler"}
+PREVIOUS = {"profile": "exact", "fft_precision": "double", "position_update": "euler",
+            "pressure_predictor": "constant", "rotational_factor": 1.0}
 SETTINGS = {"ref": ("rotational", "auto", 0.25, PREVIOUS),
             "old": ("standard", "jacobi", 1.0, PREVIOUS)}
 
 
-def settings(dts, rtols=()):
+def settings(dts, rtols=(), chis=()):
     """name -> (projection, solver, dt_max, other [solver] keys)."""
     out = dict(SETTINGS)
     for d in dts:
@@ -98,6 +101,9 @@ def settings(dts, rtols=()):
         out[f"eul-{d:g}"] = ("rotational", "auto", d, {"position_update": "euler"})
     for d in dts:
         out[f"prev-{d:g}"] = ("rotational", "auto", d, PREVIOUS)
+    for chi in chis:
+        for d in dts:
+            out[f"x{chi:g}-{d:g}"] = ("rotational", "auto", d, {"rotational_factor": chi})
     for r in rtols:
         for d in dts:
             out[f"rtol{r:g}-{d:g}"] = ("rotational", "auto", d, {"rtol": r})
@@ -107,7 +113,7 @@ def settings(dts, rtols=()):
     return out
 
 
-def window(L, phi, T, t_dev, dts, seed=1, only=None, rtols=()):
+def window(L, phi, T, t_dev, dts, seed=1, only=None, rtols=(), chis=()):
     dev = model(L, phi, "rotational", "auto", seed)
     t0 = time.perf_counter()
     advance(dev, t_dev, 16.0)
@@ -115,7 +121,7 @@ def window(L, phi, T, t_dev, dts, seed=1, only=None, rtols=()):
     rows = []
     print(f"# L={L} phi={phi}: developed to t={dev.t:g} in {time.perf_counter() - t0:.0f} s",
           file=sys.stderr, flush=True)
-    for name, (proj, solver, dt_max, extra) in settings(dts, rtols).items():
+    for name, (proj, solver, dt_max, extra) in settings(dts, rtols, chis).items():
         if only is not None and name not in only and name != "ref":
             continue
         m = model(L, phi, proj, solver, seed, **extra)
@@ -142,12 +148,12 @@ def window(L, phi, T, t_dev, dts, seed=1, only=None, rtols=()):
     return rows
 
 
-def chained(L, phi, T, K, t_dev, dts, seed=1, only=None, rtols=()):
+def chained(L, phi, T, K, t_dev, dts, seed=1, only=None, rtols=(), chis=()):
     """K windows of length T along the reference trajectory; every setting restarts
     from the reference state at each window's start.  One row per setting."""
     dev = model(L, phi, "rotational", "auto", seed)
     advance(dev, t_dev, 16.0)
-    sets = {k: v for k, v in settings(dts, rtols).items()
+    sets = {k: v for k, v in settings(dts, rtols, chis).items()
             if k != "ref" and (only is None or k in only)}
     ref_proj, ref_solver, ref_dt, ref_extra = SETTINGS["ref"]
     ref = model(L, phi, ref_proj, ref_solver, seed, **ref_extra)
@@ -195,6 +201,9 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--rtols", type=float, nargs="*", default=[],
                     help="also the current kernels at these [solver] rtol (rtol<r>-<dt>)")
+    ap.add_argument("--chis", type=float, nargs="*", default=[],
+                    help="also the current default at these [solver] rotational_factor "
+                         "(x<chi>-<dt>)")
     ap.add_argument("--settings", nargs="+", default=None,
                     help="run only these settings (the reference always), e.g. old rot-16")
     ap.add_argument("--out", type=Path, default=None, help="CSV file (appended to)")
@@ -209,7 +218,7 @@ def main(argv=None):
                 T = a.T or {64: 4000.0, 128: 3000.0}.get(L, 2000.0)
                 for phi in a.phi:
                     new = chained(L, phi, T, a.chain, a.t_dev, a.dts, a.seed, a.settings,
-                                  a.rtols)
+                                  a.rtols, a.chis)
                     rows += new
                     if a.out is not None:
                         exists = a.out.exists()
@@ -230,7 +239,8 @@ def main(argv=None):
         for L in a.L:
             T = a.T or {64: 4000.0, 128: 3000.0}.get(L, 2000.0)
             for phi in a.phi:
-                new = window(L, phi, T, a.t_dev, a.dts, a.seed, a.settings, a.rtols)
+                new = window(L, phi, T, a.t_dev, a.dts, a.seed, a.settings, a.rtols,
+                             a.chis)
                 rows += new
                 if a.out is not None:
                     exists = a.out.exists()

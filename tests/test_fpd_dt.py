@@ -9,10 +9,11 @@ from fpd_fv.simulation import initial_state, interactions_for
 from fpd_fv.timestep import TimeStep
 
 
-def _model(projection, L=64, phi=0.5):
+def _model(projection, L=64, phi=0.5, predictor="constant"):
     case = Case.from_dict({"system": {"L": L, "phi": phi, "seed": 1},
                            "method": {"solver": "fft"},
-                           "solver": {"projection": projection}})
+                           "solver": {"projection": projection,
+                                      "pressure_predictor": predictor}})
     pos, radius, _ = initial_state(case)
     return get_method("fpd")(case, pos, radius, interactions_for(case, radius))
 
@@ -55,10 +56,10 @@ def test_rotational_correction_removes_the_large_dt_bias(developed):
     assert err_rot < err_std / 5, (err_std, err_rot)
 
 
-def _bounded(state, chi, dt_max, steps=150):
+def _bounded(state, chi, dt_max, steps=150, predictor="constant"):
     """Steps from ``state`` with the rotational factor ``chi``, dt growing by 1.1 from 1
     to dt_max (no cfl or max_disp bound); False at the first runaway velocity."""
-    m = _model("rotational", phi=0.65)
+    m = _model("rotational", phi=0.65, predictor=predictor)
     m.load_state_dict({k: v.copy() for k, v in state.items()})
     m.fluid.rotational = chi
     m.solver.maxiter = 200
@@ -85,6 +86,23 @@ def test_stability_bound_of_the_rotational_factor():
         assert _bounded(state, 1.0, dt_max)
         assert _bounded(state, 2.0, dt_max)
     assert not _bounded(state, 3.0, 16.0)
+
+
+def test_stability_of_the_extrapolated_pressure_predictor():
+    # measured at L = 64, Phi = 0.65 (docs/performance.md): with the predictor
+    # pressure p^n + (dt/dt_prev)(p^n - p^{n-1}) (the default), chi = 0, 0.5 and 1 stay
+    # bounded at dt = 32-128 over 300 steps and chi = 1.5 blows up at every dt_max
+    # (after 137-183 steps); the default chi = 1 sits at 2/3 of the bound or more.
+    # The chained windows that ran 40 000 tau at dt = 64 with chi = 1 (L = 64, 128,
+    # Phi = 0.5-0.7, scripts/dt_accuracy.py) stayed bounded throughout.
+    # (Every setting blows up at dt = 256, as with the constant predictor.)
+    m = _model("rotational", phi=0.65, predictor="extrapolated")
+    _advance(m, 1500.0, 8.0)
+    state = _state(m)
+    for dt_max in (16.0, 64.0, 128.0):
+        assert _bounded(state, 1.0, dt_max, steps=250, predictor="extrapolated")
+    assert _bounded(state, 0.0, 128.0, steps=250, predictor="extrapolated")
+    assert not _bounded(state, 1.5, 128.0, steps=250, predictor="extrapolated")
 
 
 def _lone_probe_travel(position_update, dt, T=40.0, L=32):

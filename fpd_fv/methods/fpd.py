@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..fluid import PROJECTIONS, Constraint, Fluid
+from ..fluid import PRESSURE_PREDICTORS, PROJECTIONS, Constraint, Fluid
 from ..friction import DragTable
 from ..profile import Profiles, shape_factors
 from ..viscous import ViscousSolver
@@ -109,7 +109,8 @@ class FPD(Method):
                                     rebuild_iter_factor=s.rebuild_iter_factor,
                                     fft_precision=s.fft_precision)
         self.fluid = Fluid(L, self.rho, self.scheme, self.solver,
-                           rotational=PROJECTIONS[s.projection])
+                           rotational=PROJECTIONS[s.projection] * s.rotational_factor,
+                           pressure_extrapolation=PRESSURE_PREDICTORS[s.pressure_predictor])
         self._fx, self._fy = np.zeros((L, L)), np.zeros((L, L))
         om, om2 = shape_factors(self.radius[0], self.xi)
         self.Omega0, self.Omega0p = om, om2
