@@ -345,7 +345,7 @@ _SECTIONS: dict[str, tuple[type, tuple[_Key, ...]]] = {
         _Key("stuck_travel", "float", 0.01, lo=0.0),
     )),
     "solver": (Solver, (
-        _Key("rtol", "float", 1e-4, lo=0.0, lo_open=True, hi=1e-2),
+        _Key("rtol", "float", 1e-3, lo=0.0, lo_open=True, hi=1e-2),
         _Key("maxiter", "int", 500, lo=1),
         _Key("rebuild_eta_change", "float", 0.3, **_POS),
         _Key("rebuild_iter_factor", "float", 2.0, lo=1.0, lo_open=True),

@@ -66,6 +66,8 @@ SCHEMES = ("implicit", "explicit")
 #: predictor pressures of the implicit scheme and their theta in
 #: p* = p^n + theta (dt_n/dt_{n-1}) (p^n - p^{n-1})  (0: p^n, the incremental form)
 PRESSURE_PREDICTORS = {"extrapolated": 1.0, "constant": 0.0}
+#: the largest step ratio dt_n/dt_{n-1} the predictor pressure extrapolates with
+MAX_EXTRAPOLATION_RATIO = 2.0
 #: pressure corrections of the implicit scheme and their factor chi in
 #: p^{n+1} = p^n + phi - chi eta div v*  (0: the standard incremental form)
 PROJECTIONS = {"standard": 0.0, "rotational": 1.0}
@@ -209,7 +211,11 @@ class Fluid:
             # projection's phi then carries only the change beyond the extrapolation
             p_n = self.p.copy()
             if self.p_prev is not None and self.dt_prev is not None:
-                self.p += (theta * dt / self.dt_prev) * (self.p - self.p_prev)
+                # the step ratio is capped: a jump of dt (a fixed-dt run started from
+                # a short step) would otherwise kick the pressure by the full ratio
+                # (dt 20 -> 200: 10x the last change) and ring for tens of steps
+                w = min(dt / self.dt_prev, MAX_EXTRAPOLATION_RATIO)
+                self.p += (theta * w) * (self.p - self.p_prev)
             self.p_prev = p_n
         grad_center_to_faces(self.p, self.grad_p_x, self.grad_p_y)
         if self.scheme == "implicit" and self.dt_prev is None:

@@ -1,11 +1,17 @@
 """Threads of fpd_fv's Numba parallel loops.
 
 Kernels with parallel loops (``prange``): the Jacobi-CG viscous solve
-(:func:`fpd_fv.viscous.pcg_jacobi`, over lattice rows), the profile sampling
-(:func:`fpd_fv.profile.build_profile`, over particles) and the particle velocity
-average (:func:`fpd_fv.profile.average_faces`).  Each parallel iteration writes only
-its own entries and every sum is taken in a fixed order, so a run gives the same
-numbers, bit for bit, for any number of threads (tests/test_threads.py).
+(:func:`fpd_fv.viscous.pcg_jacobi`, over lattice rows), the fused passes of the
+FFT-preconditioned CG (:func:`fpd_fv.viscous.pcg_spectral_flexible`, over rows), the
+stencils of the fluid step (:mod:`fpd_fv.operators`, the residual and increments of
+:mod:`fpd_fv.fluid`, over rows), the profile sampling
+(:func:`fpd_fv.profile.build_profile_table`, over particles) and the particle velocity
+average (:func:`fpd_fv.profile.average_faces`); the FFTs of the preconditioner and the
+projection run on as many ``scipy.fft`` workers as there are Numba threads
+(:func:`fft_workers`).  Each parallel iteration writes only its own entries, every sum
+is taken in a fixed order and pocketfft computes each 1D transform the same way on any
+worker, so a run gives the same numbers, bit for bit, for any number of threads
+(tests/test_threads.py).
 
 Threading layer: ``NUMBA_THREADING_LAYER`` when it is set, else :data:`DEFAULT_LAYER`.
 The OpenMP layer (GNU libgomp) is left at its own default wait policy unless

@@ -51,7 +51,7 @@ def test_minimal_case_loads_with_spec_defaults(tmp_path):
     assert (r.dt_init, r.dt_max, r.cfl, r.max_disp, r.dt_growth) == (0.05, 4.0, 0.5, 0.1, 1.1)
     assert (r.transient, r.progress_every, r.log_every) == (0.3, 2.0, 50)
     v = case.solver
-    assert (v.rtol, v.maxiter, v.rebuild_eta_change, v.rebuild_iter_factor) == (1e-4, 500, 0.3, 2.0)
+    assert (v.rtol, v.maxiter, v.rebuild_eta_change, v.rebuild_iter_factor) == (1e-3, 500, 0.3, 2.0)
 
 
 def test_empty_file_is_all_defaults_and_equals_minimal(tmp_path):

@@ -105,10 +105,11 @@ def test_stability_of_the_extrapolated_pressure_predictor():
     assert not _bounded(state, 1.5, 128.0, steps=250, predictor="extrapolated")
 
 
-def _lone_probe_travel(position_update, dt, T=40.0, L=32):
+def _lone_probe_travel(position_update, dt, T=40.0, L=32, predictor="constant"):
     """Probe displacement of a lone probe pulled from rest (F = 0.5) over T."""
     case = Case.from_dict({"system": {"L": L}, "drive": {"F": 0.5},
-                           "solver": {"position_update": position_update, "rtol": 1e-10}})
+                           "solver": {"position_update": position_update, "rtol": 1e-10,
+                                      "pressure_predictor": predictor}})
     pos, radius, _ = initial_state(case)
     m = get_method("fpd")(case, pos, radius, interactions_for(case, radius))
     for _ in range(int(round(T / dt))):
@@ -122,7 +123,9 @@ def test_trapezoidal_particle_update_is_second_order():
     (its velocity relaxes over ~rho a^2/eta, comparable to T = 40) the fitted slopes
     of the displacement error in dt are 2 and 1 (measured 2.09, 1.93 and 0.95, 0.91
     over dt = 0.5, 1, 2 against dt = 1/32), and at dt = 0.5 the trapezoid's error is
-    33x smaller."""
+    33x smaller.  The constant predictor pressure isolates the particle update; with
+    the default extrapolated one this start-up from rest converges at slopes 1.70 and
+    1.67 (trapezoid) against 0.92 and 0.87 (Euler), 12x smaller at dt = 0.5."""
     ref = _lone_probe_travel("trapezoidal", 1.0 / 32.0)
     dts = np.array([0.5, 1.0, 2.0])
     err = {pu: np.array([abs(_lone_probe_travel(pu, dt) - ref) for dt in dts])

@@ -62,17 +62,17 @@ def _dense_start_up(dt_max, T=300.0):
 
 def test_dense_fpd_converges_in_dt_and_the_default_is_accurate():
     # the start-up of a dense suspension (collisions, relaxing overlaps) against a run
-    # at dt_max = 0.25, rotational correction: measured max position errors 3.6e-3
-    # (dt_max = 1), 1.1e-2 (4; the standard correction gave 4.6e-2) and 3.4e-2 at the
-    # default 16 (2.6 % of the probe's travel of 1.29: the growing dt reaches 16 at
-    # t ~ 150, while the start-up is still fast).  The start-up lies inside the
-    # discarded transient; the steady motion is accurate to 0.1 % at the default
-    # (tests/test_fpd_dt.py, scripts/dt_accuracy.py).
+    # at dt_max = 0.25 of the default scheme: measured max position errors 4.6e-4
+    # (dt_max = 0.5), 1.4e-3 (1), 2.0e-2 (16) and 2.4e-2 at the default 64 (1.8 % of
+    # the probe's travel of 1.29: the growing dt is large while the start-up is still
+    # fast; the previous scheme gave 3.6e-3 at 1 and 3.4e-2 at 16).  The start-up lies
+    # inside the discarded transient; the steady motion is accurate to 0.04 % at the
+    # default (tests/test_fpd_dt.py, scripts/dt_accuracy.py).
     ref, travel = _dense_start_up(0.25)
     assert travel > 0.5
-    e = {d: np.abs(_dense_start_up(d)[0] - ref).max() for d in (0.5, 1.0, 16.0)}
+    e = {d: np.abs(_dense_start_up(d)[0] - ref).max() for d in (0.5, 1.0, 64.0)}
     assert e[1.0] / e[0.5] > 2.5  # converging at about second order
     default = Case.from_dict({"method": "fpd", "system": {"phi": 0.5}}).run.dt_max
-    assert default == 16.0
-    assert e[1.0] < 0.02 * travel
-    assert e[16.0] < 0.03 * travel
+    assert default == 64.0
+    assert e[1.0] < 0.002 * travel
+    assert e[64.0] < 0.025 * travel
