@@ -179,16 +179,17 @@ def build_profile_table(pos, radius, xi, L, P, sumphi_c, sumphi_n, phix, phiy, p
 
 
 @njit(cache=True)
-def _accumulate(phic, phin, origin, sumphi_c, sumphi_n):
-    """sum_phi = sum over particles of their patches, serially in particle order (the
-    same bits for any number of threads)."""
-    N, P, _ = phic.shape
-    L = sumphi_c.shape[0]
-    sumphi_c[:, :] = 0.0
-    sumphi_n[:, :] = 0.0
+def _scatter(pa, pb, origin, ca, cb, outa, outb):
+    """outa += ca[k] pa[k], outb += cb[k] pb[k] for every particle k's patch placed at
+    its origin on the periodic lattice, serially in particle order (the same bits for
+    any number of threads)."""
+    N, P, _ = pa.shape
+    L = outa.shape[0]
     for k in range(N):
         i0 = origin[k, 0]
         j0 = origin[k, 1]
+        a = ca[k]
+        b = cb[k]
         for aa in range(P):
             wi = i0 + aa
             if wi >= L:  # origin in [0, L) and P <= L: one wrap at most
@@ -197,8 +198,17 @@ def _accumulate(phic, phin, origin, sumphi_c, sumphi_n):
                 wj = j0 + bb
                 if wj >= L:
                     wj -= L
-                sumphi_c[wi, wj] += phic[k, aa, bb]
-                sumphi_n[wi, wj] += phin[k, aa, bb]
+                outa[wi, wj] += a * pa[k, aa, bb]
+                outb[wi, wj] += b * pb[k, aa, bb]
+
+
+@njit(cache=True)
+def _accumulate(phic, phin, origin, sumphi_c, sumphi_n):
+    """sum_phi = sum over particles of their patches (1 x a sample is exact)."""
+    sumphi_c[:, :] = 0.0
+    sumphi_n[:, :] = 0.0
+    one = np.ones(phic.shape[0])
+    _scatter(phic, phin, origin, one, one, sumphi_c, sumphi_n)
 
 
 @njit(cache=True, parallel=True)
@@ -255,39 +265,13 @@ def build_profile(pos, radius, xi, L, P, sumphi_c, sumphi_n, phix, phiy, phic, p
         omy[k] = sy
         om2x[k] = s2x
         om2y[k] = s2y
-    sumphi_c[:, :] = 0.0
-    sumphi_n[:, :] = 0.0
-    for k in range(N):
-        i0 = origin[k, 0]
-        j0 = origin[k, 1]
-        for aa in range(P):
-            wi = (i0 + aa) % L
-            for bb in range(P):
-                wj = (j0 + bb) % L
-                sumphi_c[wi, wj] += phic[k, aa, bb]
-                sumphi_n[wi, wj] += phin[k, aa, bb]
+    _accumulate(phic, phin, origin, sumphi_c, sumphi_n)
 
 
 @njit(cache=True)
 def spread_forces(force, phix, phiy, origin, omx, omy, fx, fy):
     """fx += sum_k F_k,x phi^x_k / Omega^x_k (x-faces); likewise fy. Sums are exact."""
-    N, P, _ = phix.shape
-    L = fx.shape[0]
-    for k in range(N):
-        cx = force[k, 0] / omx[k]
-        cy = force[k, 1] / omy[k]
-        i0 = origin[k, 0]
-        j0 = origin[k, 1]
-        for aa in range(P):
-            wi = i0 + aa
-            if wi >= L:  # origin in [0, L) and P <= L: one wrap at most
-                wi -= L
-            for bb in range(P):
-                wj = j0 + bb
-                if wj >= L:
-                    wj -= L
-                fx[wi, wj] += cx * phix[k, aa, bb]
-                fy[wi, wj] += cy * phiy[k, aa, bb]
+    _scatter(phix, phiy, origin, force[:, 0] / omx, force[:, 1] / omy, fx, fy)
 
 
 @njit(cache=True, parallel=True)

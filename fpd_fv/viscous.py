@@ -169,8 +169,6 @@ def pcg_jacobi(eta_c, eta_n, alpha, b, x, rtol, maxiter, r, z, p, q, dinv, part)
     """
     L = eta_c.shape[0]
     n = L * L
-    pu = p[:n].reshape(L, L)
-    pv = p[n:].reshape(L, L)
     qu = q[:n].reshape(L, L)
     qv = q[n:].reshape(L, L)
     xu = x[:n].reshape(L, L)
@@ -211,15 +209,7 @@ def pcg_jacobi(eta_c, eta_n, alpha, b, x, rtol, maxiter, r, z, p, q, dinv, part)
             return -1
         # q = A p and p.q
         for i in prange(L):
-            stress_div_row(pu, pv, eta_c, eta_n, i, qu, qv)
-            s = 0.0
-            for c in range(2):
-                o = c * n + i * L
-                for k in range(o, o + L):
-                    qk = alpha * p[k] - q[k]
-                    q[k] = qk
-                    s += p[k] * qk
-            part[0, i] = s
+            part[0, i] = _apply_row_dot(eta_c, eta_n, alpha, p, q, i)
         pq = 0.0
         for i in range(L):
             pq += part[0, i]
@@ -397,26 +387,31 @@ def _store_dots(z, r, r_old, out):
     return s, so
 
 
+@njit(cache=True)
+def _apply_row_dot(eta_c, eta_n, alpha, x, out, i):
+    """Row i (its u and v entries) of out = alpha x - D[eta] x, and that row's part
+    of x . out; rows are independent (each writes only its own entries)."""
+    L = eta_c.shape[0]
+    n = L * L
+    stress_div_row(x[:n].reshape(L, L), x[n:].reshape(L, L), eta_c, eta_n, i,
+                   out[:n].reshape(L, L), out[n:].reshape(L, L))
+    s = 0.0
+    for c in range(2):
+        o0 = c * n + i * L
+        for k in range(o0, o0 + L):
+            o = alpha * x[k] - out[k]
+            out[k] = o
+            s += x[k] * o
+    return s
+
+
 @njit(cache=True, parallel=True)
 def _apply_dot(eta_c, eta_n, alpha, x, out):
     """out = alpha x - D[eta] x (as :func:`_apply`) and return x . out, fused."""
     L = eta_c.shape[0]
-    n = L * L
-    u = x[:n].reshape(L, L)
-    v = x[n:].reshape(L, L)
-    ox = out[:n].reshape(L, L)
-    oy = out[n:].reshape(L, L)
     part = np.empty(L)
     for i in prange(L):
-        stress_div_row(u, v, eta_c, eta_n, i, ox, oy)
-        s = 0.0
-        for c in range(2):
-            o0 = c * n + i * L
-            for k in range(o0, o0 + L):
-                o = alpha * x[k] - out[k]
-                out[k] = o
-                s += x[k] * o
-        part[i] = s
+        part[i] = _apply_row_dot(eta_c, eta_n, alpha, x, out, i)
     s = 0.0
     for i in range(L):
         s += part[i]
