@@ -92,9 +92,9 @@ EXPLICIT_DT = 0.004
 EXPLICIT_DT_SAFETY = 0.8
 #: default [run] dt_max of FPD with host particles (phi > 0); 4.0 for the lone probe.
 #: With the extrapolated predictor pressure and the rotational correction, dt_max = 64
-#: moves the probe within 0.04 % of dt = 0.25 over one diameter of chained correlated
-#: windows (L = 64, 128; Phi = 0.5, 0.65, 0.7), where the previous scheme at 16 was
-#: 0.26-0.32 % off (scripts/dt_accuracy.py; docs/performance.md section 0b).
+#: moves the probe within 0.04 % (L = 64) and 0.27 % (L = 128) of dt = 0.25 on chained
+#: correlated windows at Phi = 0.5, 0.65, 0.7, where the previous scheme at 16 was up to
+#: 0.32 % and 0.93 % off (scripts/dt_accuracy.py; docs/performance.md section 0b).
 DENSE_FPD_DT_MAX = 64.0
 
 
