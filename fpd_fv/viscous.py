@@ -577,8 +577,9 @@ class ViscousSolver:
         "fft": CG preconditioned by the exact FFT inverse of the constant-viscosity
         operator (:class:`SpectralPreconditioner`, reference viscosity ``eta0``); its
         condition number is at most eta_max/eta_min whatever dt, so its iteration count
-        hardly grows with dt (7 at dt = 1, 9-10 at dt = 16-32 on dense suspensions
-        against 18 and 78 for Jacobi-CG at dt = 1 and 16).  "jacobi": the fused
+        grows slowly with dt (7 at dt = 1, 8-10 at dt = 16-32 on dense suspensions
+        against 18 and 78 for Jacobi-CG at dt = 1 and 16; 10-22 at dt = 64 and
+        rtol = 1e-3 for L = 128-512, where the warm start is poorer).  "jacobi": the fused
         matrix-free Numba CG with the diagonal preconditioner (cheapest per iteration,
         its count grows with dt eta_max/rho).  "amg": scipy CG with a reused pyamg
         smoothed-aggregation V-cycle.  "auto": Jacobi while
