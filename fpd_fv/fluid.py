@@ -109,6 +109,17 @@ def _store_increment(u, v, uold, vold, out):
 
 
 @njit(cache=True, parallel=True)
+def _extrapolate_pressure(p, p_prev, c):
+    """p, p_prev = p + c (p - p_prev), p in place, one pass (no temporaries)."""
+    L = p.shape[0]
+    for i in prange(L):
+        for j in range(L):
+            pn = p[i, j]
+            p[i, j] = pn + c * (pn - p_prev[i, j])
+            p_prev[i, j] = pn
+
+
+@njit(cache=True, parallel=True)
 def _add_increment(u, v, dvel, scale):
     L = u.shape[0]
     n = L * L
@@ -209,14 +220,14 @@ class Fluid:
         if theta:
             # predictor pressure p* = p^n + theta (dt/dt_prev) (p^n - p^{n-1}); the
             # projection's phi then carries only the change beyond the extrapolation
-            p_n = self.p.copy()
             if self.p_prev is not None and self.dt_prev is not None:
                 # the step ratio is capped: a jump of dt (a fixed-dt run started from
                 # a short step) would otherwise kick the pressure by the full ratio
                 # (dt 20 -> 200: 10x the last change) and ring for tens of steps
                 w = min(dt / self.dt_prev, MAX_EXTRAPOLATION_RATIO)
-                self.p += (theta * w) * (self.p - self.p_prev)
-            self.p_prev = p_n
+                _extrapolate_pressure(self.p, self.p_prev, theta * w)
+            else:
+                self.p_prev = self.p.copy()
         grad_center_to_faces(self.p, self.grad_p_x, self.grad_p_y)
         if self.scheme == "implicit" and self.dt_prev is None:
             self.uold[:] = u

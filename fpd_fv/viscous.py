@@ -356,7 +356,7 @@ class SpectralPreconditioner:
 
     def apply_dots(self, r, r_old, out):
         """out = P^-1 r (float64, flat) and return (r . out, r_old . out), fused."""
-        return _store_dots(self._transform(r).reshape(-1), r, r_old, out)
+        return _store_dots(self._transform(r).reshape(-1), r, r_old, out, 2 * self.L)
 
 
 # The kernels of the flexible CG are parallel over the 2 L rows of length L of a flat
@@ -364,9 +364,9 @@ class SpectralPreconditioner:
 # rows in row order, so the result is the same bit for bit for any number of threads.
 
 @njit(cache=True, parallel=True)
-def _store_dots(z, r, r_old, out):
-    """out = z (any float type, flat) and the dot products r . out, r_old . out."""
-    m = 2 * int(np.sqrt(out.size // 2) + 0.5)  # 2 L rows
+def _store_dots(z, r, r_old, out, m):
+    """out = z (any float type, flat) and the dot products r . out, r_old . out, summed
+    over the m = 2 L rows."""
     w = out.size // m
     part = np.empty((2, m))
     for i in prange(m):
@@ -419,9 +419,8 @@ def _apply_dot(eta_c, eta_n, alpha, x, out):
 
 
 @njit(cache=True, parallel=True)
-def _cg_step_keep(x, r, r_old, p, q, a):
-    """r_old = r; x += a p, r -= a q; returns r.r (one fused pass)."""
-    m = 2 * int(np.sqrt(x.size // 2) + 0.5)
+def _cg_step_keep(x, r, r_old, p, q, a, m):
+    """r_old = r; x += a p, r -= a q; returns r.r (one fused pass over m = 2 L rows)."""
     w = x.size // m
     part = np.empty(m)
     for i in prange(m):
@@ -525,7 +524,7 @@ def pcg_spectral_flexible(eta_c, eta_n, alpha, b, x, rtol, maxiter, prec, work):
         if it >= maxiter:
             return -1
         pq = _apply_dot(eta_c, eta_n, alpha, p, q)
-        rr = _cg_step_keep(x, r, r_old, p, q, rz / pq)
+        rr = _cg_step_keep(x, r, r_old, p, q, rz / pq, 2 * eta_c.shape[0])
         it += 1
         if rr <= tol2:
             return it

@@ -124,7 +124,6 @@ def bench(L, phi, t_dev, repeats, seconds, schemes=tuple(SCHEMES)):
             ratio = np.array(rate["new"]) / np.array(rate[base])
             out[f"ratio_{base}"] = {"median": float(np.median(ratio)),
                                     "min": float(ratio.min()), "max": float(ratio.max())}
-    out["ratio"] = out.get("ratio_old", out.get("ratio_previous"))
     return out
 
 
