@@ -173,9 +173,13 @@ def load(outdir, case, template: dict | None = None, apply=None):
             continue
         try:
             meta, state = _read(path)
-            if isinstance(meta, dict) and "case_fingerprint" in meta \
-                    and meta.get("case_fingerprint") != fingerprint(case) \
-                    and meta.get("case_fingerprint") == fingerprint(case, legacy=True):
+            stored = meta.get("case_fingerprint") if isinstance(meta, dict) else None
+            if stored is not None and stored != fingerprint(case):
+                if stored != fingerprint(case, legacy=True):
+                    raise CheckpointError(
+                        f"output/{name} was written for a different case.toml (only [run] "
+                        f"t_end, progress_every and log_every may change on resume); use "
+                        f"--overwrite to start over")
                 meta["legacy_schema"] = True
                 logging.getLogger("fpd_fv").warning(
                     "output/%s was written by fpd_fv %s, before the [solver] keys %s; "
@@ -183,12 +187,6 @@ def load(outdir, case, template: dict | None = None, apply=None):
                     meta.get("version", "?"), ", ".join(LATER_KEYS["solver"]),
                     ", ".join(f"{k} = {getattr(case.solver, k)!r}"
                               for k in LATER_KEYS["solver"]))
-            elif isinstance(meta, dict) and "case_fingerprint" in meta \
-                    and meta.get("case_fingerprint") != fingerprint(case):
-                raise CheckpointError(
-                    f"output/{name} was written for a different case.toml (only [run] t_end, "
-                    f"progress_every and log_every may change on resume); use --overwrite "
-                    f"to start over")
             try:
                 validate(meta, state, case, template)
                 if meta.get("case_fingerprint") is None:

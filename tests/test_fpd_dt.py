@@ -3,7 +3,7 @@ the probe's displacement over the same window at a large dt against a small one.
 import numpy as np
 import pytest
 
-from fpd_fv.config import Case
+from fpd_fv.config import Case, CaseError
 from fpd_fv.methods import get_method
 from fpd_fv.simulation import initial_state, interactions_for
 from fpd_fv.timestep import TimeStep
@@ -143,3 +143,8 @@ def test_position_update_defaults_per_scheme():
     c = Case.from_dict({"method": {"scheme": "explicit"},
                         "solver": {"position_update": "trapezoidal"}})
     assert c.solver.position_update == "trapezoidal"
+    assert c.solver.pressure_predictor == "constant"
+    with pytest.raises(CaseError, match=r'\[solver\] pressure_predictor = "extrapolated": '
+                                        r'must be "constant" with scheme = "explicit"'):
+        Case.from_dict({"method": {"scheme": "explicit"},
+                        "solver": {"pressure_predictor": "extrapolated"}})
