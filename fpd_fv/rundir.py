@@ -110,7 +110,7 @@ def run_case_dir(case_dir, overwrite: bool = False, threads: int | None = None) 
     except ImportError as exc:
         return RunResult("failed", EXIT_FAILED, f"cannot load the solver ({exc})")
     try:
-        n_threads = threads_mod.set_threads(threads)
+        n_threads = threads_mod.set_threads(threads, lattice=case.system.L)
     except ValueError as exc:  # a bad FPD_FV_THREADS
         return _refused(str(exc))
     try:
@@ -142,8 +142,9 @@ def run_case_dir(case_dir, overwrite: bool = False, threads: int | None = None) 
     try:
         log.info("fpd_fv %s: case %s", __version__, case_dir)
         log.info("resolved configuration: %s", json.dumps(case.to_dict(), sort_keys=True))
-        log.info("threads: %d (Numba threading layer %s)", n_threads,
-                 threads_mod.info()["layer"])
+        info = threads_mod.info()
+        log.info("threads: %d (Numba threading layer %s, OpenMP wait policy %s)", n_threads,
+                 info["layer"], info["wait_policy"])
         try:
             summary = run_case(case, outdir, progress=progress)
         finally:

@@ -8,7 +8,9 @@ stencils of the fluid step (:mod:`fpd_fv.operators`, the residual and increments
 (:func:`fpd_fv.profile.build_profile_table`, over particles) and the particle velocity
 average (:func:`fpd_fv.profile.average_faces`); the FFTs of the preconditioner and the
 projection run on as many ``scipy.fft`` workers as there are Numba threads
-(:func:`fft_workers`).  Each parallel iteration writes only its own entries, every sum
+(:func:`fft_workers`); on large lattices the preconditioner instead transforms its two
+velocity components side by side on two threads
+(:data:`fpd_fv.viscous_spectral.SPLIT_MIN_L`).  Each parallel iteration writes only its own entries, every sum
 is taken in a fixed order and pocketfft computes each 1D transform the same way on any
 worker, so a run gives the same numbers, bit for bit, for any number of threads
 (tests/test_threads.py).
@@ -16,7 +18,10 @@ worker, so a run gives the same numbers, bit for bit, for any number of threads
 Threading layer: ``NUMBA_THREADING_LAYER`` when it is set, else :data:`DEFAULT_LAYER`.
 The OpenMP layer (GNU libgomp) is left at its own default wait policy unless
 ``OMP_WAIT_POLICY`` or ``GOMP_SPINCOUNT`` is set: a thread that runs out of work
-spins for a bounded 300 000 iterations (about a millisecond), then sleeps.  The CG's
+spins for a bounded 300 000 iterations (about a millisecond), then sleeps; a run that
+asks for two or more threads on a lattice of at least :data:`PASSIVE_MIN_L` sleeps at
+once instead (``OMP_WAIT_POLICY=PASSIVE``, set before the pool starts), so that a
+spinning thread does not take the core of the preconditioner's second FFT thread.  The CG's
 parallel regions follow each other within microseconds, so they find the threads
 awake, and an idle pool still uses no CPU.  ``OMP_WAIT_POLICY=PASSIVE`` (sleep at
 once) made every region pay a futex wake-up: two threads were 2.7-3.2x *slower* than one
@@ -43,6 +48,13 @@ import os
 DEFAULT_LAYER = "omp"
 #: environment variable with the default thread count
 ENV_THREADS = "FPD_FV_THREADS"
+#: the smallest lattice on which two or more threads sleep at once when out of work
+#: (``OMP_WAIT_POLICY=PASSIVE``, unless the environment sets a policy): there a
+#: parallel region lasts milliseconds, so a futex wake-up (~75 us) costs little, while
+#: a spinning thread would take the core the second FFT thread of the viscous
+#: preconditioner needs (:data:`fpd_fv.viscous_spectral.SPLIT_MIN_L`); below it the
+#: bounded spin stays (docs/performance.md, "Threads", round 3)
+PASSIVE_MIN_L = 512
 
 
 def _configure_layer() -> None:
@@ -112,9 +124,32 @@ def default_threads() -> int:
 _configured = None  # the count set_threads last set in this process (None: never)
 
 
-def set_threads(n: int | None = None) -> int:
+def _pool_started() -> bool:
+    """Whether Numba has started its thread pool (after which the OpenMP wait policy is
+    fixed for the process)."""
+    try:
+        from numba.np.ufunc import parallel
+    except ImportError:  # pragma: no cover - a Numba without this module
+        return True
+    return bool(getattr(parallel, "_is_initialized", True))
+
+
+def wait_policy() -> str:
+    """How idle OpenMP threads wait: the environment's ``OMP_WAIT_POLICY`` (or
+    ``GOMP_SPINCOUNT=N``), else "default" (libgomp's bounded spin)."""
+    if os.environ.get("OMP_WAIT_POLICY"):
+        return os.environ["OMP_WAIT_POLICY"].upper()
+    if os.environ.get("GOMP_SPINCOUNT"):
+        return f"GOMP_SPINCOUNT={os.environ['GOMP_SPINCOUNT']}"
+    return "default"
+
+
+def set_threads(n: int | None = None, lattice: int | None = None) -> int:
     """Use ``n`` threads (None: :func:`default_threads`), at most :func:`max_threads`;
-    returns the number set."""
+    returns the number set.  ``lattice``: the L of the run, when known; with two or
+    more threads on a lattice of at least :data:`PASSIVE_MIN_L`, before the first
+    parallel kernel and with no policy in the environment, idle threads are set to
+    sleep at once (``OMP_WAIT_POLICY=PASSIVE``)."""
     global _configured
     import numba
 
@@ -122,21 +157,26 @@ def set_threads(n: int | None = None) -> int:
     if n < 1:
         raise ValueError(f"threads = {n}: must be >= 1")
     n = min(n, max_threads(), available_cores())
+    if (n >= 2 and lattice is not None and lattice >= PASSIVE_MIN_L
+            and wait_policy() == "default" and os.environ.get("NUMBA_THREADING_LAYER",
+                                                              DEFAULT_LAYER) == "omp"
+            and not _pool_started()):
+        os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
     numba.set_num_threads(n)
     _configured = n
     return n
 
 
-def configure(n: int | None = None) -> int:
+def configure(n: int | None = None, lattice: int | None = None) -> int:
     """The thread count of a run from Python: ``n`` when given, else the count already
     set in this process (by :func:`set_threads`, the command line's ``--threads``),
     else :func:`default_threads` (one unless the environment says otherwise), rather
     than Numba's own default of every core.  Numba's count is per thread: it is set
-    again in the calling thread every time."""
+    again in the calling thread every time.  ``lattice``: as in :func:`set_threads`."""
     import numba
 
     if n is not None or _configured is None:
-        return set_threads(n)
+        return set_threads(n, lattice)
     numba.set_num_threads(_configured)
     return _configured
 
@@ -149,4 +189,5 @@ def info() -> dict:
         layer = numba.threading_layer()
     except ValueError:  # no parallel kernel has run yet
         layer = os.environ.get("NUMBA_THREADING_LAYER") or numba.config.THREADING_LAYER
-    return {"threads": int(numba.get_num_threads()), "layer": str(layer)}
+    return {"threads": int(numba.get_num_threads()), "layer": str(layer),
+            "wait_policy": wait_policy()}

@@ -15,12 +15,17 @@ log = logging.getLogger("fpd_fv")
 
 #: precisions of the FFT preconditioner (:class:`SpectralPreconditioner`)
 FFT_PRECISIONS = ("single", "double")
+#: the smallest lattice whose two velocity components are transformed on two threads at
+#: once (one ``scipy.fft`` call each, side by side) when two or more threads are asked
+#: for; below it each transform runs on one worker, because a second one costs more
+#: than it saves (docs/performance.md, "Threads", round 3)
+SPLIT_MIN_L = 384
 #: the largest condition number 1 + 16 eta0/alpha of the FFT preconditioner applied
 #: in float32 (eps32 x 1e5 = 6e-3 of its smallest eigenvalue; see
 #: :meth:`SpectralPreconditioner.set`)
 SINGLE_KAPPA_MAX = 1e5
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _spectral_apply(ru, rv, dx, dy, inv_a, c, out_u, out_v):
     """In Fourier space: z = (r - eta0 c conj(d) (d . r)) / a, component-wise over k.
 
@@ -30,7 +35,7 @@ def _spectral_apply(ru, rv, dx, dy, inv_a, c, out_u, out_v):
     (the longitudinal part): the exact inverse of ``alpha - D[eta0]``.
     """
     m, k = ru.shape
-    for i in range(m):
+    for i in prange(m):
         for j in range(k):
             s = dx[i, j] * ru[i, j] + dy[i, j] * rv[i, j]
             w = c[i, j] * s
@@ -105,32 +110,67 @@ class SpectralPreconditioner:
 
     def apply(self, r: np.ndarray, out: np.ndarray) -> np.ndarray:
         """out = P^-1 r for flat r = [u, v] (2 L^2)."""
-        import scipy.fft as sfft
-
-        out.reshape(2, self.L, self.L)[...] = self._transform(r)
+        z = out.reshape(2, self.L, self.L)
+        for k, zk in enumerate(self._transform(r)):
+            z[k] = zk
         return out
 
+    def _split(self) -> bool:
+        """Whether the two components are transformed side by side on two threads."""
+        return self.L >= SPLIT_MIN_L and fft_workers(self.workers) >= 2
+
     def _transform(self, r):
-        """P^-1 r as a (2, L, L) array of the working precision."""
+        """P^-1 r as its two (L, L) components, in the working precision.
+
+        The forward transforms, the symbol products and the inverse transforms follow
+        each other; with two or more threads on a large lattice (:meth:`_split`) the
+        u and v transforms run at once, one on this thread and one on a helper thread
+        (``scipy.fft`` releases the GIL), each on one worker: each 1D transform is
+        computed as in the batched (2, L, L) call, so the bits do not change.
+        """
         import scipy.fft as sfft
 
         L = self.L
         if self.single:
-            self._r32[...] = r.reshape(2, L, L)
-            rh = sfft.rfft2(self._r32, workers=fft_workers(self.workers))
+            src = self._r32
+            src[...] = r.reshape(2, L, L)
             zh = self._zh32
-            _spectral_apply(rh[0], rh[1], self._dx32, self._dy32, self._inv_a32, self._c32,
-                            zh[0], zh[1])
+            symbols = (self._dx32, self._dy32, self._inv_a32, self._c32)
         else:
-            rh = sfft.rfft2(r.reshape(2, L, L), workers=fft_workers(self.workers))
+            src = r.reshape(2, L, L)
             zh = self._zh
-            _spectral_apply(rh[0], rh[1], self.div_symbol_x, self.div_symbol_y, self.inv_a,
-                            self.c, zh[0], zh[1])
-        return sfft.irfft2(zh, s=(L, L), workers=fft_workers(self.workers), overwrite_x=True)
+            symbols = (self.div_symbol_x, self.div_symbol_y, self.inv_a, self.c)
+        if not self._split():
+            w = fft_workers(self.workers)
+            rh = sfft.rfft2(src, workers=w)
+            _spectral_apply(rh[0], rh[1], *symbols, zh[0], zh[1])
+            return sfft.irfft2(zh, s=(L, L), workers=w, overwrite_x=True)
+        pool = _helper_thread()
+        later = pool.submit(sfft.rfft2, src[1], workers=1)
+        ru = sfft.rfft2(src[0], workers=1)
+        rv = later.result()
+        _spectral_apply(ru, rv, *symbols, zh[0], zh[1])
+        later = pool.submit(sfft.irfft2, zh[1], s=(L, L), workers=1, overwrite_x=True)
+        zu = sfft.irfft2(zh[0], s=(L, L), workers=1, overwrite_x=True)
+        return zu, later.result()
 
     def apply_dots(self, r, r_old, out):
         """out = P^-1 r (float64, flat) and return (r . out, r_old . out), fused."""
-        return _store_dots(self._transform(r).reshape(-1), r, r_old, out, 2 * self.L)
+        zu, zv = self._transform(r)
+        return _store_dots(zu.reshape(-1), zv.reshape(-1), r, r_old, out, 2 * self.L)
+
+
+_HELPER = None
+
+
+def _helper_thread():
+    """The one helper thread of the split transforms (started on first use)."""
+    global _HELPER
+    if _HELPER is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _HELPER = ThreadPoolExecutor(1, thread_name_prefix="fpd_fv-fft")
+    return _HELPER
 
 
 # The kernels of the flexible CG are parallel over the 2 L rows of length L of a flat
@@ -138,16 +178,17 @@ class SpectralPreconditioner:
 # rows in row order, so the result is the same bit for bit for any number of threads.
 
 @njit(cache=True, parallel=True)
-def _store_dots(z, r, r_old, out, m):
-    """out = z (any float type, flat) and the dot products r . out, r_old . out, summed
-    over the m = 2 L rows."""
+def _store_dots(zu, zv, r, r_old, out, m):
+    """out = [zu, zv] (any float type, flat halves) and the dot products r . out,
+    r_old . out, summed over the m = 2 L rows in row order."""
     w = out.size // m
+    h = zu.size
     part = np.empty((2, m))
     for i in prange(m):
         s = 0.0
         so = 0.0
         for k in range(i * w, (i + 1) * w):
-            zk = np.float64(z[k])
+            zk = np.float64(zu[k]) if k < h else np.float64(zv[k - h])
             out[k] = zk
             s += r[k] * zk
             so += r_old[k] * zk

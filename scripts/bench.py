@@ -498,6 +498,8 @@ LAYERS = (("omp-default", {"NUMBA_THREADING_LAYER": "omp"}),
           # the default layer beside a competing process that keeps one core busy
           ("omp-default+load", {"NUMBA_THREADING_LAYER": "omp"}),
           ("omp-passive", {"NUMBA_THREADING_LAYER": "omp", "OMP_WAIT_POLICY": "PASSIVE"}),
+          # a spin of 10 000 iterations (tens of microseconds) before sleeping
+          ("omp-spin-1e4", {"NUMBA_THREADING_LAYER": "omp", "GOMP_SPINCOUNT": "10000"}),
           ("omp-active", {"NUMBA_THREADING_LAYER": "omp", "OMP_WAIT_POLICY": "ACTIVE"}),
           ("workqueue", {"NUMBA_THREADING_LAYER": "workqueue"}))
 
@@ -512,7 +514,7 @@ def threads_worker(L, phi, steps, repeats):
     from fpd_fv.methods.fpd import FPD
     from fpd_fv.simulation import initial_state, interactions_for
 
-    threads.set_threads(2)
+    threads.set_threads(2, lattice=L)  # as a run of this L sets it up
     case = fpd_case(L, phi)
     pos, radius, _ = initial_state(case)
     runs = {n: FPD(case, pos.copy(), radius, interactions_for(case, radius)) for n in (1, 2)}
@@ -547,7 +549,8 @@ def threads_worker(L, phi, steps, repeats):
             "ms_1": spread(ms[1]), "ms_2": spread(ms[2]), "speedup": spread(speedup),
             "split_ms": {n: {k: spread(v) for k, v in split[n].items()} for n in (1, 2)},
             "cg_iters": runs[1].solver.total_iters / max(runs[1].solver.n_solves, 1),
-            "idle_cpu_s_per_s": idle_cpu / 0.5, "bit_identical": bool(same)}
+            "idle_cpu_s_per_s": idle_cpu / 0.5, "bit_identical": bool(same),
+            "wait_policy": threads.wait_policy()}
 
 
 def fig5(Ls, phi, steps, repeats, layers=None):

@@ -169,6 +169,44 @@ def test_idle_threads_do_not_spin(tmp_path):
     assert float(cpu) < 0.25
 
 
+@two_threads
+@pytest.mark.parametrize("lattice, env, policy", [
+    (1024, {}, "PASSIVE"), (64, {}, "default"),
+    (1024, {"GOMP_SPINCOUNT": "5000"}, "GOMP_SPINCOUNT=5000")])
+def test_large_lattices_with_two_threads_sleep_when_idle(tmp_path, lattice, env, policy):
+    # two threads on a large lattice: idle OpenMP threads sleep at once (set before the
+    # pool starts), so that they leave the core to the preconditioner's second FFT
+    # thread; a small lattice keeps the bounded spin, and a policy the environment sets
+    # is left alone.  Checked by what the pool does: tiny parallel regions separated by
+    # 1 ms gaps burn (almost) no CPU in the gaps when the threads sleep.
+    code = (
+        "import os, time, numpy as np\n"
+        "from fpd_fv import threads\n"
+        "from fpd_fv.viscous_spectral import _cg_direction\n"
+        f"n = threads.set_threads(2, lattice={lattice})\n"
+        "p = np.ones(64); z = np.ones(64)\n"
+        "_cg_direction(p, z, 0.5)\n"
+        "w0, c0 = time.perf_counter(), time.process_time()\n"
+        "for _ in range(300):\n"
+        "    _cg_direction(p, z, 0.5); time.sleep(0.001)\n"
+        "cpu = (time.process_time() - c0) / (time.perf_counter() - w0)\n"
+        "print(n, threads.wait_policy(), cpu)\n")
+    clean = {k: v for k, v in os.environ.items()
+             if k not in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "NUMBA_THREADING_LAYER",
+                          "NUMBA_NUM_THREADS")}
+    clean["PYTHONPATH"] = str(Path(fpd_fv.__file__).resolve().parents[1])
+    clean.update(env)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=300, cwd=tmp_path, env=clean)
+    assert r.returncode == 0, r.stderr
+    n, got, cpu = r.stdout.split()
+    assert n == "2" and got == policy
+    if policy == "PASSIVE":
+        # both threads asleep in the gaps: a spinning pool would burn up to one core
+        # (1 s/s) on top of the regions themselves
+        assert float(cpu) < 0.35
+
+
 def test_default_thread_count_honours_the_environment_and_the_affinity_mask(monkeypatch):
     for name in (threads.ENV_THREADS, "OMP_NUM_THREADS", "NUMBA_NUM_THREADS"):
         monkeypatch.delenv(name, raising=False)
