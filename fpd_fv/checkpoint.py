@@ -34,7 +34,10 @@ PREV = "checkpoint.prev.npz"
 _FREE_KEYS = ("t_end", "progress_every", "log_every")
 #: [drive] keys of the oscillatory drive only (a steady drive's fingerprint is the one
 #: it had before they existed)
-_OSCILLATORY_KEYS = ("F0", "F1", "omega")
+_OSCILLATORY_KEYS = ("F0", "F1", "omega", "V0", "V1")
+#: [drive] keys of the oscillating velocity only (an oscillating force's fingerprint is
+#: the one it had before they existed)
+_OSCILLATING_VELOCITY_KEYS = ("V0", "V1")
 
 
 #: keys added to the resolved case after checkpoints were first written, by section
@@ -64,6 +67,9 @@ def fingerprint(case, legacy: bool = False) -> str:
         d.get("run", {}).pop(k, None)
     if d.get("drive", {}).get("mode") != "oscillatory":
         for k in _OSCILLATORY_KEYS:  # not part of a steady drive's case
+            d["drive"].pop(k, None)
+    elif d["drive"].get("V1") is None:
+        for k in _OSCILLATING_VELOCITY_KEYS:  # not part of an oscillating force's case
             d["drive"].pop(k, None)
     if legacy:
         for section, keys in LATER_KEYS.items():

@@ -70,8 +70,9 @@ class _NoStop:
 def _instant_drag(m, info):
     """The instantaneous C_D of the log and progress line: F_eff / V_x, or with a
     prescribed velocity (Omega'_0/Omega_0) F(t) / V."""
-    if getattr(m, "V", None) is not None:
-        return m.Omega0p / m.Omega0 * info.drive_fx / m.V
+    held = getattr(m, "held", None)
+    if held is not None:
+        return m.Omega0p / m.Omega0 * info.drive_fx / held[0] if held[0] else float("nan")
     return m.F_eff / info.probe_vx if info.probe_vx > 0 else float("nan")
 
 
@@ -137,6 +138,8 @@ class RunningDrag:
         mean = sum(rates) / n
         err = math.sqrt(sum((r - mean) ** 2 for r in rates) / (n - 1) / n)
         if self.velocity is not None:
+            if not self.velocity:  # an oscillating velocity with no steady part
+                return None, None
             C = self.scale * rate / self.velocity
             return C, abs(self.scale * err / self.velocity)
         if not rate > 0:

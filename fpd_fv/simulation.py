@@ -88,9 +88,9 @@ class Simulation:
         from . import threads as threads_mod
         from .config import Case
 
-        self._threads = threads_mod.configure(threads)
         if isinstance(case, dict):
             case = Case.from_dict(case)
+        self._threads = threads_mod.configure(threads, lattice=case.system.L)
         self.case, self.progress = case, progress
         self.stop = stop if stop is not None else _NoStop()
         self.outdir = None if output is None else Path(output)
@@ -284,7 +284,7 @@ class Simulation:
                                      self.radius, self.species, m.F_eff,
                                      extra_attrs={"fpd_fv_version": __version__,
                                                   "drive_mode": case.drive.mode,
-                                                  "V_prescribed": case.drive.V,
+                                                  "V_prescribed": case.drive.V_steady,
                                                   "ring_r_in": self.hosts.r_in,
                                                   "ring_r_out": self.hosts.r_out},
                                      start=start,
@@ -558,11 +558,13 @@ class Simulation:
         ratio = m.Omega0p / m.Omega0
         drag, entries = probe_summary(arr, m.F_eff, case.a_probe, case.system.L,
                                       transient=r.transient, stuck_travel=r.stuck_travel,
-                                      V=d.V if d.velocity else None, ratio=ratio,
+                                      V=d.V_steady or None, ratio=ratio,
                                       **run_window(r), rest_factor=m.rest_frame_factor)
         ok = drag.C_D is not None
-        if d.velocity:  # F_eff / V with the force measured: F_mean / V
-            hydro = (drag.F_mean / d.V, drag.F_err / d.V)
+        if d.velocity and d.V_steady:  # F_eff / V with the force measured: F_mean / V
+            hydro = (drag.F_mean / d.V_steady, drag.F_err / d.V_steady)
+        elif d.velocity:  # an oscillating velocity without a steady part
+            hydro = (None, None)
         else:
             hydro = ((d.F / drag.V_mean, drag.C_D_err / ratio) if ok else (None, None))
         summary = {
@@ -578,7 +580,7 @@ class Simulation:
             "threads": threads_info()["threads"],
         }
         if d.velocity:
-            summary.update(V=d.V, transverse=d.transverse)
+            summary.update(V=d.V_steady, transverse=d.transverse)
         summary.update(oscillatory_entries(self.out, d, ratio, r.transient))
         summary.update(m.summary_entries(drag.C_D, self.kinds))
         C1 = summary.get("C_D1")
@@ -586,8 +588,9 @@ class Simulation:
         summary["quality_flags"] = quality_flags(summary)
         for why in summary["quality_flags"].values():
             log.warning("quality: %s", why)
-        if d.velocity:
-            log.info("F_mean = %.6g +- %.2g at V = %g", drag.F_mean, drag.F_err, d.V)
+        if d.velocity and d.V_steady:
+            log.info("F_mean = %.6g +- %.2g at V = %g", drag.F_mean, drag.F_err,
+                     d.V_steady)
         log.info("C_D = %s +- %s over t in [%.1f, %.1f], drift %.2e, wall %.1f s",
                  drag.C_D, drag.C_D_err, drag.t_start, drag.t_end, drag.drift, loop["wall"])
         return summary

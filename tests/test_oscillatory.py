@@ -104,14 +104,16 @@ def test_a_resumed_oscillatory_run_keeps_its_phase(tmp_path):
     bit for bit: the drive's phase is the loop's clock, which the checkpoint carries
     (a fixed dt, stopped after a number of steps, so that the stop does not change the
     steps; dt = 0.1 is not exact in binary)."""
-    for method in ("rd", "fpd"):
+    for method, amp in (("rd", {"F1": 0.1}), ("fpd", {"F1": 0.1}), ("rd", {"V1": 1e-3}),
+                        ("fpd", {"V1": 1e-3})):
         case = Case.from_dict({"method": method, "system": {"L": 64 if method == "rd" else 32},
-                               "drive": {"mode": "oscillatory", "F1": 0.1, "omega": 0.05},
+                               "drive": {"mode": "oscillatory", **amp, "omega": 0.05},
                                "run": {"t_end": 1000.0, "dt": 0.1 if method == "rd" else 0.5},
                                "output": {"particles_every": 0.0, "fields_every": 0.0}})
+        method = f"{method}-{next(iter(amp))}"
         one = fpd_fv.Simulation(case, output=tmp_path / f"{method}1").run().close()
         with fpd_fv.Simulation(case, output=tmp_path / f"{method}2") as sim:
-            sim.run(steps=4000 if method == "rd" else 800)
+            sim.run(steps=4000 if method.startswith("rd") else 800)
         two = fpd_fv.Simulation(case, output=tmp_path / f"{method}2").run().close()
         for k in ("C_D_real", "C_D_imag", "harmonic_2", "steps"):
             assert one[k] == two[k], (method, k)
@@ -154,3 +156,183 @@ def test_runs_the_lock_in_cannot_read_are_flagged_and_huge_ones_refused():
     assert ok["C_D_real"] is not None and "too_few_periods" not in ok["quality_flags"]
     with pytest.raises(CaseError, match=r"\[drive\] omega = 1000000.0: needs at least"):
         Case.from_dict({"drive": {"mode": "oscillatory", "F1": 0.1, "omega": 1e6}})
+
+
+# -- the oscillating prescribed velocity V(t) = V0 + V1 sin(omega t) --------------------
+
+def rd_lone_velocity(omega, V1=1e-3, V0=0.0, periods=8):
+    """An RD lone probe (L = 64) held at V0 + V1 sin(omega t), for ``periods`` whole
+    periods after the 30 % transient (no start to relax: the velocity is prescribed)."""
+    T = 2 * math.pi / omega
+    case = Case.from_dict({"method": "rd", "system": {"L": 64},
+                           "drive": {"mode": "oscillatory", "V0": V0, "V1": V1,
+                                     "omega": omega},
+                           "run": {"t_end": periods * T / 0.7 + T}})
+    return fpd_fv.Simulation(case).run().close()
+
+
+@pytest.mark.parametrize("omega_tau", [0.01, 1.0, 100.0])
+def test_rd_lone_probe_held_at_an_oscillating_velocity_is_a_mass_behind_a_friction(
+        omega_tau):
+    """The force that holds V1 sin(omega t) is M dV/dt + zeta V exactly at the record
+    times (the hold force of the equation of motion), so C* = zeta + i omega M to the
+    lock-in's trapezoidal error (1e-3 at 32 steps a period), and the force's
+    harmonics vanish (a linear response)."""
+    probe = Case.from_dict({"method": "rd", "system": {"L": 64}})
+    sim = fpd_fv.Simulation(probe)
+    zeta, M = sim.method.zeta_A, sim.method.mass[0]
+    sim.close()
+    s = rd_lone_velocity(omega_tau * zeta / M)
+    w = s["omega"]
+    exact = zeta + 1j * w * M
+    got = s["C_D_real"] + 1j * s["C_D_imag"]
+    assert s["n_periods"] >= 8 and s["V1"] == 1e-3 and s["V0"] == 0.0
+    assert abs(got - exact) / abs(exact) < 5e-3, (got, exact)
+    assert s["harmonic_2"] < 1e-3 and s["harmonic_3"] < 1e-3
+    assert s["C_D_hydro"] is None  # no steady part: no steady F/V
+
+
+def test_rd_oscillating_velocity_moves_the_probe_by_the_exact_integral(tmp_path):
+    """The held probe's x is x0 + V0 t + (V1/omega)(1 - cos omega t) at every record
+    (the step integrates the prescribed velocity exactly), its recorded vx is V(t), and
+    a steady offset V0 > 0 gives the steady F/V of the offset."""
+    import xarray as xr
+
+    w = 0.05
+    case = Case.from_dict({"method": "rd", "system": {"L": 64},
+                           "drive": {"mode": "oscillatory", "V0": 2e-3, "V1": 1e-3,
+                                     "omega": w},
+                           "run": {"t_end": 2000.0}})
+    s = fpd_fv.Simulation(case, output=tmp_path / "r").run().close()
+    with xr.open_dataset(tmp_path / "r" / "probe.nc") as ds:
+        t, x, vx = ds.t.values, ds.x.values, ds.vx.values
+    exact = x[0] + 2e-3 * t + 1e-3 / w * (1 - np.cos(w * t))
+    assert np.max(np.abs(x - exact)) < 1e-9
+    assert np.max(np.abs(vx - (2e-3 + 1e-3 * np.sin(w * t)))) < 1e-15
+    # the steady part: C_D = (Omega'/Omega) F_mean / V0 = zeta, up to the mean of the
+    # oscillating force over a window of 11.2 periods (measured 0.2 %)
+    zeta = fpd_fv.Simulation(Case.from_dict({"method": "rd", "system": {"L": 64}})).method.zeta_A
+    assert s["V"] == 2e-3 and s["C_D"] == pytest.approx(zeta, rel=1e-2)
+
+
+def test_fpd_lone_probe_held_at_an_oscillating_velocity_matches_the_oscillating_force():
+    """FPD's lone probe (L = 32) held at V1 sin(omega t), period 2000: the same complex
+    drag as under the oscillating force (the test above: C' = C_D^(1), C''/omega = 1223)
+    within 0.1 % (measured: 117.114 against 117.096, 3.8435 against 3.8431)."""
+    w = 2 * math.pi / 2000.0
+    f = fpd_fv.Simulation(Case.from_dict(
+        {"system": {"L": 32}, "drive": {"mode": "oscillatory", "F1": 0.1, "omega": w},
+         "run": {"t_end": 4 * 2000.0 / 0.7 + 2000.0}})).run().close()
+    V1 = 0.1 / abs(f["C_D_real"] + 1j * f["C_D_imag"])  # the velocity the force gave
+    v = fpd_fv.Simulation(Case.from_dict(
+        {"system": {"L": 32}, "drive": {"mode": "oscillatory", "V1": V1, "omega": w},
+         "run": {"t_end": 4 * 2000.0 / 0.7 + 2000.0}})).run().close()
+    assert v["C_D_real"] == pytest.approx(f["C_D_real"], rel=1e-3)  # measured 1.6e-4
+    assert v["C_D_imag"] == pytest.approx(f["C_D_imag"], rel=1e-3)  # measured 1.0e-4
+    assert v["harmonic_2"] < 1e-4
+
+
+def test_oscillating_velocity_keys_are_checked():
+    """One line naming the key for every wrong combination; the resolved case
+    round-trips; an oscillating force's fingerprint is unchanged by the new keys."""
+    ok = Case.from_dict({"drive": {"mode": "oscillatory", "V1": 0.01, "omega": 0.1,
+                                   "transverse": "fixed"}})
+    assert ok.drive.velocity and ok.drive.oscillating_velocity and ok.drive.F == 0.0
+    assert ok.drive.velocity_at(0.0) == 0.0 and ok.drive.V_steady == 0.0
+    assert Case.from_dict(ok.to_dict()) == ok
+    for d, match in (
+            ({"mode": "oscillatory", "V1": 0.01}, r"needs omega"),
+            ({"mode": "oscillatory", "V1": 0.01, "F1": 0.1, "omega": 0.1},
+             r"\[drive\] F1 = 0.1, V1 = 0.01: give one of them"),
+            ({"mode": "oscillatory", "V1": 0.01, "V": 0.02, "omega": 0.1},
+             r"\[drive\] V = 0.02: must not be given"),
+            ({"mode": "oscillatory", "V1": 0.01, "F": 0.2, "omega": 0.1},
+             r"\[drive\] F = 0.2: must not be given with an oscillating velocity"),
+            ({"mode": "oscillatory", "V0": 0.01, "F1": 0.1, "omega": 0.1},
+             r"\[drive\] V0 = 0.01: needs V1"),
+            ({"mode": "velocity", "V": 0.01, "V1": 0.01}, r"\[drive\] V1 = 0.01: needs mode"),
+            ({"mode": "oscillatory", "V1": 0.0, "omega": 0.1}, r"\[drive\] V1 = 0"),
+            ({"mode": "oscillatory", "V1": 0.01, "omega": 0.1, "V0": -1.0},
+             r"\[drive\] V0 = -1")):
+        with pytest.raises(CaseError, match=match):
+            Case.from_dict({"drive": d})
+
+
+def test_the_frequency_domain_operators_are_the_kernels():
+    """The sparse divergence and gradient of fpd_fv.impedance equal the run's stencils,
+    and G = -Div^T (the MAC pair)."""
+    from fpd_fv.impedance import divergence_matrix, gradient_matrix
+    from fpd_fv.operators import div_faces_to_center, grad_center_to_faces
+
+    L = 12
+    rng = np.random.default_rng(3)
+    u, v, p = rng.random((L, L)), rng.random((L, L)), rng.random((L, L))
+    out, gx, gy = np.empty((L, L)), np.empty((L, L)), np.empty((L, L))
+    div_faces_to_center(u, v, out)
+    grad_center_to_faces(p, gx, gy)
+    D, G = divergence_matrix(L), gradient_matrix(L)
+    assert np.allclose(D @ np.concatenate([u.ravel(), v.ravel()]), out.ravel(), atol=1e-14)
+    assert np.array_equal(G @ p.ravel(), np.concatenate([gx.ravel(), gy.ravel()]))
+    assert (G + D.T).count_nonzero() == 0
+
+
+def test_fpd_lone_probe_follows_the_unsteady_stokes_response_of_its_lattice():
+    """The time-stepped oscillating velocity of FPD's lone probe (L = 32) against the
+    frequency-domain solution of the same lattice equations (fpd_fv.impedance).  At
+    omega = 0 the latter is the F -> 0 drag of the packaged table (L = 64, a table
+    size).  At period 500 (C' = 117.29, C''/omega = 1222.6) the run at its default step
+    (T/32) agrees within 0.2 %; at period 125 (C' = 119.99, C''/omega = 1210.9: the drag
+    grows and the effective mass falls with omega, the unsteady flow's history) the run
+    converges to it at second order in dt (measured errors of C' 4.0e-3, 7.3e-4,
+    1.4e-4 and of C'' 1.1e-2, 3.2e-3, 8.7e-4 at dt = T/32, T/64, T/128)."""
+    from fpd_fv.impedance import lone_probe_impedance
+
+    big = {"system": {"L": 64}}
+    stokes = fpd_fv.Simulation(Case.from_dict(big)).method.reference_drag_stokes()[0]
+    assert lone_probe_impedance(big, 0.0).real == pytest.approx(stokes, rel=2e-3)
+
+    def run(T, dt=None):
+        w = 2 * math.pi / T
+        s = fpd_fv.Simulation(Case.from_dict(
+            {"system": {"L": 32}, "drive": {"mode": "oscillatory", "V1": 1e-3, "omega": w},
+             "run": {"t_end": 6 * T / 0.7 + T, "dt": dt}})).run().close()
+        return s["C_D_real"] + 1j * s["C_D_imag"], lone_probe_impedance({"system": {"L": 32}}, w)
+
+    got, exact = run(500.0)
+    assert got.real == pytest.approx(exact.real, rel=2e-3)
+    assert got.imag == pytest.approx(exact.imag, rel=2e-3)
+    errors = []
+    for k in (64, 128):
+        got, exact = run(125.0, 125.0 / k)
+        errors.append((abs(got.real / exact.real - 1), abs(got.imag / exact.imag - 1)))
+    (r1, i1), (r2, i2) = errors
+    assert r2 < 3e-4 and i2 < 1.5e-3
+    assert r1 / r2 > 3.0 and i1 / i2 > 3.0  # second order (measured 5.3 and 3.6)
+
+
+def test_the_frequency_sweep_script_sizes_its_runs_for_whole_periods(tmp_path):
+    """scripts/oscillatory_sweep.py: every point of the full sweep lasts at least
+    T_MIN and holds PERIODS whole periods after the 30 % transient (so that the lock-in
+    can read it), the omegas span four decades, and the crossover of C'' is found
+    between the omegas where it changes sign (log-interpolated)."""
+    import importlib.util
+    from pathlib import Path
+
+    from fpd_fv.config import tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("osc", root / "scripts" / "oscillatory_sweep.py")
+    osc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(osc)
+    assert max(osc.OMEGA_FULL) / min(osc.OMEGA_FULL) >= 1e4
+    assert osc.main(["--plot-only", "--out", str(tmp_path / "s")]) == 0
+    points = tomllib.loads((tmp_path / "s" / "sweep" / "sweep.toml").read_text())["points"]
+    assert len(points) == 2 * 2 * 2 * 2 * len(osc.OMEGA_FULL)
+    for p in points:
+        T = 2 * math.pi / p["omega"]
+        t_end = p["run.t_end"] if "run.t_end" in p else p["run"]["t_end"]
+        assert t_end >= osc.T_MIN
+        assert math.floor((1 - osc.TRANSIENT) * t_end / T) >= osc.PERIODS
+    rows = [{"omega": w, "C_D_imag": c} for w, c in ((1e-3, -4.0), (1e-2, -1.0), (1e-1, 2.0))]
+    assert osc.crossover(rows) == pytest.approx(10 ** (-2 + 1 / 3))
+    assert osc.crossover(rows[:2]) is None

@@ -1,7 +1,9 @@
-"""The response to an oscillating force: the complex drag C*(omega) (docs/physics.md
+"""The response to an oscillating drive: the complex drag C*(omega) (docs/physics.md
 §5.14).
 
-With ``[drive] mode = "oscillatory"`` the probe feels F(t) = F0 + F1 sin(omega t).
+With ``[drive] mode = "oscillatory"`` the probe feels F(t) = F0 + F1 sin(omega t), or
+(with V1) moves at the prescribed V(t) = V0 + V1 sin(omega t) and the force that holds
+it is recorded.
 Over an integer number of periods after the transient, the first Fourier components
 (convention e^{i omega t}: X(t) = Re[X^ e^{i omega t}] + ...)::
 
@@ -14,7 +16,9 @@ of the probe's x velocity V and of the force give
 so that a mass M behind a friction zeta gives C* = zeta + i omega M (inertia: C'' > 0)
 and a spring of stiffness k gives C'' = -k/omega < 0 (elasticity).  ``phase_lag`` is
 arg C*, the angle by which the velocity lags the force; ``harmonic_2``, ``harmonic_3``
-are |V^_2|/|V^_1|, |V^_3|/|V^_1| (zero for a linear response to a sine).  The errors
+are the response's |X^_2|/|X^_1|, |X^_3|/|X^_1| (zero for a linear response to a
+sine): X the velocity under an oscillating force, the force under an oscillating
+velocity.  The errors
 are the period-to-period scatter: C* of each period, std / sqrt(n_periods).
 
 The integrals are trapezoidal over the recorded samples, the window's ends
@@ -55,14 +59,18 @@ def _component(t, y, omega, m, a, b):
     return 2.0 / (b - a) * 0.5 * np.sum((f[1:] + f[:-1]) * np.diff(tt))
 
 
-def complex_drag(t, vx, force, omega, ratio, transient=0.3):
+def complex_drag(t, vx, force, omega, ratio, transient=0.3, response="velocity"):
     """The oscillatory entries of a run: a dict of :data:`OSCILLATORY_KEYS`.
 
     ``t``, ``vx``: the probe record (time, x velocity); ``force``: the drive's force
     at the record times (F0 + F1 sin(omega t)); ``ratio``: Omega'_0/Omega_0 (the
     effective force is ratio F).  The window is the last whole number of periods after
     ``transient`` of the run; fewer than :data:`MIN_PERIODS`, or records further apart
-    than 1/:data:`MIN_RECORDS_PER_PERIOD` of a period, give None values."""
+    than 1/:data:`MIN_RECORDS_PER_PERIOD` of a period, give None values.
+    ``response``: "velocity" (a driven force: the harmonics are the velocity's) or
+    "force" (a prescribed velocity: the force's)."""
+    if response not in ("velocity", "force"):
+        raise ValueError(f"response must be 'velocity' or 'force', got {response!r}")
     t = np.asarray(t, dtype=float)
     vx = np.asarray(vx, dtype=float)
     force = np.asarray(force, dtype=float)
@@ -79,9 +87,10 @@ def complex_drag(t, vx, force, omega, ratio, transient=0.3):
     spacing = np.diff(t[t >= t0])
     if spacing.size == 0 or float(np.max(spacing)) > T / MIN_RECORDS_PER_PERIOD:
         return out  # too few records a period (probe_every too large): no C*
-    F1 = _component(t, force, omega, 1, t0, t_end)
+    F = [_component(t, force, omega, m, t0, t_end) for m in (1, 2, 3)]
     V = [_component(t, vx, omega, m, t0, t_end) for m in (1, 2, 3)]
-    C = ratio * F1 / V[0]
+    C = ratio * F[0] / V[0]
+    X = V if response == "velocity" else F
     per = np.array([ratio * _component(t, force, omega, 1, t0 + k * T, t0 + (k + 1) * T)
                     / _component(t, vx, omega, 1, t0 + k * T, t0 + (k + 1) * T)
                     for k in range(n)])
@@ -89,18 +98,24 @@ def complex_drag(t, vx, force, omega, ratio, transient=0.3):
                C_D_real_err=float(per.real.std(ddof=1) / math.sqrt(n)),
                C_D_imag_err=float(per.imag.std(ddof=1) / math.sqrt(n)),
                phase_lag=float(np.angle(C)),
-               harmonic_2=float(abs(V[1]) / abs(V[0])),
-               harmonic_3=float(abs(V[2]) / abs(V[0])))
+               harmonic_2=float(abs(X[1]) / abs(X[0])),
+               harmonic_3=float(abs(X[2]) / abs(X[0])))
     return out
 
 
 def oscillatory_entries(out, drive, ratio, transient):
     """The summary's oscillatory keys of a run whose output ``out`` offers
     ``probe_arrays`` (the run loop's record), for the case's ``drive``; {} for a
-    steady drive.  Adds F0 and F1; the force at the records is the drive's own
-    (exact), not a recorded one."""
+    steady drive.  Adds F0 and F1 (an oscillating force: the force at the records is
+    the drive's own, exact) or V0 and V1 (an oscillating velocity: the force is the
+    recorded one that held it, ``drive_fx``)."""
     if not getattr(drive, "oscillatory", False):
         return {}
+    if getattr(drive, "oscillating_velocity", False):
+        a = out.probe_arrays(("t", "vx", "drive_fx"))
+        e = complex_drag(a["t"], a["vx"], a["drive_fx"], drive.omega, ratio,
+                         transient=transient, response="force")
+        return {"V0": drive.V0, "V1": drive.V1, **e}
     a = out.probe_arrays(("t", "vx"))
     force = drive.F0 + drive.F1 * np.sin(drive.omega * a["t"])
     e = complex_drag(a["t"], a["vx"], force, drive.omega, ratio, transient=transient)

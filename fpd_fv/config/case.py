@@ -238,7 +238,7 @@ def _build(d: Mapping[str, Any], case_dir: Path | None, source: str) -> Case:
                            f"{MAX_STEPS:.0e}: lower omega or t_end")
     if drive["mode"] == "oscillatory" and run["dt"] is not None:
         cap = 2.0 * math.pi / drive["omega"] / STEPS_PER_PERIOD
-        if run["dt"] > cap:
+        if run["dt"] > cap * (1.0 + 1e-12):  # T/32 itself, rounded either way, is fine
             raise chk.fail(f"[run] dt = {_show(run['dt'])}: ",
                            f"must be <= 2 pi/(omega {STEPS_PER_PERIOD}) = {_num(cap)} with "
                            f"[drive] omega = {_num(drive['omega'])} (at least "
@@ -278,13 +278,38 @@ def _check_drive(chk: _Checker, raw: Mapping, drive: dict) -> None:
                        '"velocity" (the force is then measured)')
     # the oscillatory keys given (at their defaults, as to_dict() writes them for any
     # drive, they are not)
-    osc = {k: raw[k] for k in ("F0", "F1", "omega")
-           if k in raw and raw[k] is not None and not (k == "F0" and raw[k] == 0)}
+    osc = {k: raw[k] for k in ("F0", "F1", "omega", "V0", "V1")
+           if k in raw and raw[k] is not None and not (k in ("F0", "V0") and raw[k] == 0)}
+    if drive["mode"] == "oscillatory" and drive["V1"] is not None:
+        # the oscillating prescribed velocity V0 + V1 sin(omega t), its force measured
+        for k in ("F0", "F1"):
+            if k in osc:
+                raise chk.fail(f"[drive] {k} = {_show(osc[k])}, V1 = {_show(raw['V1'])}: ",
+                               "give one of them: F0, F1 for an oscillating force, or "
+                               "V0, V1 for an oscillating velocity (its force is measured)")
+        if drive["omega"] is None:
+            raise chk.fail('[drive] mode = "oscillatory": ',
+                           "needs omega (V(t) = V0 + V1 sin(omega t); V1 and omega finite "
+                           "numbers > 0)")
+        if F_given:
+            raise chk.fail(f"[drive] F = {_show(raw['F'])}: ",
+                           'must not be given with an oscillating velocity (the force on '
+                           "the probe is measured; give V0, V1, omega)")
+        if drive["V"] is not None:
+            raise chk.fail(f"[drive] V = {_show(raw['V'])}: ",
+                           'must not be given with mode = "oscillatory" (the velocity is '
+                           "V0 + V1 sin(omega t): give V0, V1, omega)")
+        drive["F"] = 0.0
+        return
     if drive["mode"] == "oscillatory":
+        if "V0" in osc:
+            raise chk.fail(f"[drive] V0 = {_show(osc['V0'])}: ",
+                           "needs V1 (the oscillating velocity V0 + V1 sin(omega t))")
         for k in ("F1", "omega"):
             if drive[k] is None:
                 raise chk.fail('[drive] mode = "oscillatory": ',
-                               f"needs {k} (F(t) = F0 + F1 sin(omega t); F1 and omega "
+                               f"needs {k} (F(t) = F0 + F1 sin(omega t), or V1 in place "
+                               f"of F1 for V(t) = V0 + V1 sin(omega t); F1, V1 and omega "
                                f"finite numbers > 0)")
         if F_given and drive["F"] != drive["F0"]:
             raise chk.fail(f"[drive] F = {_show(raw['F'])}: ",
@@ -293,8 +318,10 @@ def _check_drive(chk: _Checker, raw: Mapping, drive: dict) -> None:
         drive["F"] = drive["F0"]
     elif osc:
         k = next(iter(osc))
+        what = ("the velocity V0 + V1 sin(omega t)" if k in ("V0", "V1")
+                else "the force F0 + F1 sin(omega t)")
         raise chk.fail(f"[drive] {k} = {_show(osc[k])}: ",
-                       'needs mode = "oscillatory" (the force F0 + F1 sin(omega t))')
+                       f'needs mode = "oscillatory" ({what})')
     if drive["mode"] == "velocity":
         if drive["V"] is None:
             raise chk.fail('[drive] mode = "velocity": ',
@@ -311,4 +338,5 @@ def _check_drive(chk: _Checker, raw: Mapping, drive: dict) -> None:
                            "driven by F)")
         if drive["transverse"] != "free":
             raise chk.fail(f"[drive] transverse = {_show(raw['transverse'])}: ",
-                           'needs mode = "velocity" (a force-driven probe moves freely)')
+                           'needs a prescribed velocity (mode = "velocity", or '
+                           '"oscillatory" with V1): a force-driven probe moves freely')

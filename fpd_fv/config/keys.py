@@ -26,6 +26,8 @@ _COMMON_SECTIONS: dict[str, tuple[type, tuple[_Key, ...]]] = {
         _Key("F0", "float", 0.0, lo=0.0),
         _Key("F1", "float", None, optional=True, **_POS),
         _Key("omega", "float", None, optional=True, lo=0.0, lo_open=True, hi=1e6),
+        _Key("V0", "float", 0.0, lo=0.0),
+        _Key("V1", "float", None, optional=True, **_POS),
     )),
     "fluid": (Fluid, (
         _Key("rho", "float", 1.0, **_BOUNDED),

@@ -49,8 +49,10 @@ class Drive:
     output).  transverse: the probe's y motion in velocity mode, "free" (the default;
     only x is constrained) or "fixed" (held at zero, a second constraint force).
     mode "oscillatory": the force F(t) = F0 + F1 sin(omega t) along x (F = F0 in the
-    resolved case), omega [1/tau] > 0, F1 > 0; its response is the complex drag
-    C*(omega) (docs/physics.md §5.14).
+    resolved case), omega [1/tau] > 0, F1 > 0; or, with V1 in place of F1, the
+    prescribed x velocity V(t) = V0 + V1 sin(omega t) (F = 0, V None in the resolved
+    case: the force is measured; transverse as in mode "velocity").  Either response
+    is the complex drag C*(omega) (docs/physics.md §5.14).
     """
 
     F: float
@@ -60,16 +62,60 @@ class Drive:
     F0: float = 0.0
     F1: float | None = None
     omega: float | None = None
+    V0: float = 0.0
+    V1: float | None = None
 
     @property
     def velocity(self) -> bool:
-        """True for a prescribed probe velocity (mode "velocity")."""
-        return self.mode == "velocity"
+        """True for a prescribed probe velocity (mode "velocity", or an oscillating
+        velocity)."""
+        return self.mode == "velocity" or self.oscillating_velocity
 
     @property
     def oscillatory(self) -> bool:
-        """True for the oscillating force (mode "oscillatory")."""
+        """True for an oscillating drive, of the force or of the velocity (mode
+        "oscillatory")."""
         return self.mode == "oscillatory"
+
+    @property
+    def oscillating_velocity(self) -> bool:
+        """True for the oscillating prescribed velocity (mode "oscillatory" with V1)."""
+        return self.mode == "oscillatory" and self.V1 is not None
+
+    @property
+    def V_steady(self) -> float | None:
+        """The prescribed velocity's steady part: V, or V0 of an oscillating velocity
+        (None for a force drive)."""
+        if self.mode == "velocity":
+            return self.V
+        return self.V0 if self.oscillating_velocity else None
+
+    def velocity_at(self, t: float) -> float | None:
+        """The prescribed probe x velocity at time ``t``: V, or V0 + V1 sin(omega t);
+        None for a force drive."""
+        if self.oscillating_velocity:
+            import math
+
+            return self.V0 + self.V1 * math.sin(self.omega * t)
+        return self.V if self.mode == "velocity" else None
+
+    def acceleration_at(self, t: float) -> float:
+        """d/dt of the prescribed velocity at ``t``: V1 omega cos(omega t), else 0."""
+        if self.oscillating_velocity:
+            import math
+
+            return self.V1 * self.omega * math.cos(self.omega * t)
+        return 0.0
+
+    def displacement(self, t: float, dt: float) -> float:
+        """The prescribed velocity integrated exactly over [t, t + dt]."""
+        if self.oscillating_velocity:
+            import math
+
+            w = self.omega
+            return (self.V0 * dt
+                    + self.V1 / w * (math.cos(w * t) - math.cos(w * (t + dt))))
+        return self.V * dt
 
     @property
     def period(self) -> float | None:
@@ -79,7 +125,10 @@ class Drive:
         return 2.0 * math.pi / self.omega if self.oscillatory else None
 
     def force(self, t: float) -> float:
-        """The force on the probe along x at time ``t``: F, or F0 + F1 sin(omega t)."""
+        """The force on the probe along x at time ``t``: F, or F0 + F1 sin(omega t)
+        (0 with a prescribed velocity: its force is measured)."""
+        if self.velocity:
+            return 0.0
         if self.oscillatory:
             import math
 

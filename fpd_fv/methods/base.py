@@ -95,9 +95,16 @@ class Method(ABC):
         self.F = d.F
         self.Omega0, self.Omega0p = shape_factors(probe_radius, xi)
         self.F_eff = self.Omega0p / self.Omega0 * self.F
-        self.V = d.V if d.velocity else None
-        self.held = (np.array([d.V, 0.0][:2 if d.transverse == "fixed" else 1])
+        self.V = d.V_steady
+        self.held = (np.array([d.velocity_at(0.0), 0.0][:2 if d.transverse == "fixed" else 1])
                      if d.velocity else None)
+
+    def held_at(self, t: float):
+        """The prescribed probe velocity components at ``t`` (:attr:`held`, whose x
+        entry follows an oscillating velocity); None with a force drive."""
+        if self.held is not None and self.drive.oscillating_velocity:
+            self.held[0] = self.drive.velocity_at(t)
+        return self.held
 
     def drive_force(self, t: float) -> float:
         """The force the drive puts on the probe along x at time ``t``: F, or

@@ -265,6 +265,8 @@ class FPD(Method):
         c = self._constraint
         if c is not None:
             self._unit_forces()
+            if self.drive.oscillating_velocity:  # the velocity at the end of the step
+                c.target[0] = self.drive.velocity_at(self.t + dt)
         fl.step(dt, prof.eta_c, prof.eta_n, self._fx, self._fy, self.eta_p, constraint=c)
         if c is not None:
             self._drive[:len(c.amplitude)] = c.amplitude

@@ -180,7 +180,7 @@ class RD(Method):
         self._drive = np.array([self.F, 0.0])
         self._forces(self._acc, self.t)
         if self._held is not None:
-            self._hold_force()
+            self._hold_force(self.t)
 
     @classmethod
     def check_case(cls, case, table):
@@ -248,14 +248,18 @@ class RD(Method):
             self._coef_dt = dt
         return self._coef
 
-    def _hold_force(self):
-        """The drive force that holds the prescribed velocity: with dV/dt = 0 the
-        probe's equation gives (Omega'_0/Omega_0) F = zeta V - (Omega'/Omega) F^p
-        along each held component (pair forces at the current positions)."""
+    def _hold_force(self, t):
+        """The drive force that holds the prescribed velocity at time ``t``: the probe's
+        equation gives (Omega'_0/Omega_0) F = M dV/dt + zeta V - (Omega'/Omega) F^p
+        along each held component (pair forces at the current positions; dV/dt = 0
+        but for an oscillating velocity's x component)."""
         r0 = self._ratio[self._sp[0]]
         z0 = self._zeta[self._sp[0]]
-        for k, Vk in enumerate(self._held):
-            self._drive[k] = (z0 * Vk - r0 * self._fpart[0, k]) * self.Omega0 / self.Omega0p
+        m0 = 1.0 / self._inv_mass[self._sp[0]]
+        for k, Vk in enumerate(self.held_at(t)):
+            A = self.drive.acceleration_at(t) if k == 0 else 0.0
+            self._drive[k] = ((m0 * A + z0 * Vk - r0 * self._fpart[0, k])
+                              * self.Omega0 / self.Omega0p)
 
     def state_dict(self):
         """The dynamical state for checkpoints (forces are recomputed from positions)."""
@@ -268,7 +272,7 @@ class RD(Method):
         self.vel[...] = d["vel"]
         self._forces(self._acc, self.t)
         if self._held is not None:
-            self._hold_force()
+            self._hold_force(self.t)
 
     def max_dt(self, cfl, max_disp):
         """Displacement bound max_disp / max|V_i| (``cfl`` has no meaning without a fluid)."""
@@ -287,13 +291,15 @@ class RD(Method):
             k = len(held)
             start = self.pos[0, :k].copy()
         _drift(self.pos, self.vel, self._acc, self._sp, phi1, phi2)
-        if held is not None:
-            self.pos[0, :k] = start + dt * held
+        if held is not None:  # the prescribed velocity integrated exactly over the step
+            self.pos[0, 0] = start[0] + self.drive.displacement(self.t, dt)
+            if k == 2:
+                self.pos[0, 1] = start[1]
         self._forces(self._acc_new, self.t + dt)
         _kick(self.vel, self._acc, self._acc_new, self._sp, E, c0, c1)
         if held is not None:
+            self._hold_force(self.t + dt)  # sets held to V(t + dt)
             self.vel[0, :k] = held
-            self._hold_force()
         self._acc, self._acc_new = self._acc_new, self._acc
         self.t += dt
         self.nstep += 1

@@ -142,7 +142,7 @@ def _drag_entries(outdir: Path, s: dict, case) -> dict:
         d, e = probe_summary(probe, float(s["F_eff"]), float(s["a_probe"]), int(s["L"]),
                              transient=case.run.transient,
                              stuck_travel=case.run.stuck_travel,
-                             V=dr.V if dr.velocity else None,
+                             V=dr.V_steady or None,
                              ratio=float(s["Omega2_probe"]) / float(s["Omega_probe"]),
                              **run_window(case.run), rest_factor=rest_frame_factor(s))
     except (OSError, KeyError, ValueError):
