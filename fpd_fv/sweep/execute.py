@@ -243,7 +243,11 @@ def _kill(pids):
 def _point_line(r: dict) -> str:
     name, st = r["name"], r.get("status")
     if st in ("done", "skipped"):
-        if r.get("stuck"):
+        if "C_D_real" in r:  # an oscillating drive: its complex drag
+            what = (f"C* = {r['C_D_real']:.5g} + {r['C_D_imag']:.5g} i at omega = "
+                    f"{r['omega']:.3g}" if r["C_D_real"] is not None
+                    else "no C* (too few periods)")
+        elif r.get("stuck"):
             what = "probe stuck"
         elif r.get("C_D") is not None:
             what = f"C_D = {r['C_D']:.5g} +- {r.get('C_D_err') or float('nan'):.2g}"

@@ -70,4 +70,7 @@ def _with_summary(res: dict, path: Path, status: str) -> dict:
         return res
     res.update(status=status, C_D=s.get("C_D"), C_D_err=s.get("C_D_err"),
                stuck=s.get("stuck"), run_wall=s.get("wall_seconds"))
+    if s.get("drive_mode") == "oscillatory":  # its response is C*, not the steady C_D
+        res.update(C_D_real=s.get("C_D_real"), C_D_imag=s.get("C_D_imag"),
+                   omega=s.get("omega"))
     return res
