@@ -201,7 +201,7 @@ def points_from_rows(rows: Iterable[Mapping], by: Sequence[str] = ("method",),
     """Group collect rows (sweep.csv rows or :func:`fpd_fv.sweep.collect_rows`) into
     name -> (phi, ratio, ratio_err) arrays.  ``by``: the keys naming a group
     ("method", or "method", "L"); ``where``: key -> value filters (compared as
-    text); ``phi_min``, ``phi_max``: a bound, or method -> bound ("*" for the rest;
+    numbers where both read as numbers, else as text; "128,256" accepts either); ``phi_min``, ``phi_max``: a bound, or method -> bound ("*" for the rest;
     e.g. leave out RD's tunnelling below 0.5, or a box that jams).  Phi is the
     realised area fraction (the requested one where absent).  Stuck points are left
     out.  ``with_flags``: each group also carries a fourth array, converged (bool;
@@ -211,7 +211,7 @@ def points_from_rows(rows: Iterable[Mapping], by: Sequence[str] = ("method",),
     for r in rows:
         if str(r.get("status", "finished")) != "finished":
             continue
-        if any(_same_text(r.get(k), v) is False for k, v in where.items()):
+        if not all(_matches(r.get(k), v) for k, v in where.items()):
             continue
         if str(r.get("stuck", "0")) in ("1", "True", "true"):
             continue
@@ -320,6 +320,12 @@ def _bound(b, method, default):
     return float(b.get(method, b.get("*", default)))
 
 
+def _matches(a, want) -> bool:
+    """Whether the row value ``a`` equals one of the comma-separated values of
+    ``want`` (a --where filter: ``L=128,256``)."""
+    return any(_same_text(a, w.strip()) for w in str(want).split(","))
+
+
 def _same_text(a, b):
     if a is None:
         return False
@@ -420,7 +426,8 @@ def fit_main(argv: list[str]) -> int:
     ap.add_argument("--by", nargs="+", default=["method"],
                     help="keys that name a group (default: method)")
     ap.add_argument("--where", nargs="+", default=[], metavar="KEY=VALUE",
-                    help="use only the points with these values (e.g. F=0.5 L=64)")
+                    help="use only the points with these values (e.g. F=0.5 L=64; "
+                         "L=128,256 takes either)")
     ap.add_argument("--phi-min", nargs="+", default=[], metavar="[METHOD=]PHI",
                     help="leave out points below PHI (for METHOD only, e.g. rd=0.5)")
     ap.add_argument("--phi-max", nargs="+", default=[], metavar="[METHOD=]PHI",

@@ -85,6 +85,10 @@ def test_selection_of_points():
     g = points_from_rows(rows, by=("method", "L"), where={"L": "64"})
     assert sorted(g) == ["fpd/L=64", "rd/L=64"]
     assert points_from_rows(rows, where={"L": "128"}) == {}
+    more = rows + rows_for("fpd", *synthetic(0.72, 2.5, 0.01, 2), L=128)
+    more += rows_for("fpd", *synthetic(0.72, 2.5, 0.01, 3), L=256)
+    g = points_from_rows(more, by=("method", "L"), where={"L": "64, 128", "method": "fpd"})
+    assert sorted(g) == ["fpd/L=128", "fpd/L=64"]  # either of the values given
     g = points_from_rows(rows, phi_max=0.6)
     assert g["fpd"][0].max() <= 0.6 < PHI.max()
     g = points_from_rows(rows, phi_max={"rd": 0.6})
