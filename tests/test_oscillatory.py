@@ -336,3 +336,21 @@ def test_the_frequency_sweep_script_sizes_its_runs_for_whole_periods(tmp_path):
     rows = [{"omega": w, "C_D_imag": c} for w, c in ((1e-3, -4.0), (1e-2, -1.0), (1e-1, 2.0))]
     assert osc.crossover(rows) == pytest.approx(10 ** (-2 + 1 / 3))
     assert osc.crossover(rows[:2]) is None
+
+
+def test_analyze_gives_the_complex_drag_of_the_run(tmp_path):
+    """``fpd_fv analyze`` rereads probe.nc and gives the run's C* and harmonics (same
+    lock-in, same transient), for an oscillating force and an oscillating velocity."""
+    from fpd_fv.analysis import analyze
+
+    for amp in ({"F1": 0.1}, {"V1": 1e-3, "V0": 5e-4}):
+        case = Case.from_dict({"method": "rd", "system": {"L": 64},
+                               "drive": {"mode": "oscillatory", **amp, "omega": 0.05},
+                               "run": {"t_end": 1500.0}})
+        d = tmp_path / next(iter(amp))
+        s = fpd_fv.Simulation(case, output=d).run().close()
+        a = analyze(d, figures=False)
+        for k in ("C_D_real", "C_D_imag", "harmonic_2", "n_periods", "omega"):
+            assert a[k] == pytest.approx(s[k], rel=1e-12), (amp, k)
+        if "V0" in amp:
+            assert a["C_D"] == pytest.approx(s["C_D"], rel=1e-12)

@@ -32,7 +32,8 @@ import math
 
 import numpy as np
 
-__all__ = ["complex_drag", "oscillatory_entries", "OSCILLATORY_KEYS", "MIN_PERIODS"]
+__all__ = ["complex_drag", "oscillatory_entries", "record_entries", "OSCILLATORY_KEYS",
+           "MIN_PERIODS"]
 
 #: the fewest whole periods the window needs, and the fewest records a period (the
 #: trapezoidal lock-in aliases below)
@@ -103,6 +104,25 @@ def complex_drag(t, vx, force, omega, ratio, transient=0.3, response="velocity")
     return out
 
 
+def record_entries(t, vx, drive_fx, drive, ratio, transient):
+    """The oscillatory summary keys from a probe record (``t``, ``vx``, ``drive_fx``:
+    probe.nc's variables) and the case's ``[drive]`` table (a dict or a
+    :class:`fpd_fv.config.Drive`); {} for a steady drive.  What
+    :func:`oscillatory_entries` gives the run, for ``analyze``."""
+    get = drive.get if isinstance(drive, dict) else (lambda k, d=None: getattr(drive, k, d))
+    if get("mode") != "oscillatory":
+        return {}
+    omega = float(get("omega"))
+    if get("V1") is not None:
+        e = complex_drag(t, vx, drive_fx, omega, ratio, transient=transient,
+                         response="force")
+        return {"V0": float(get("V0", 0.0) or 0.0), "V1": float(get("V1")), **e}
+    F0, F1 = float(get("F0", 0.0) or 0.0), float(get("F1"))
+    force = F0 + F1 * np.sin(omega * np.asarray(t, dtype=float))
+    return {"F0": F0, "F1": F1, **complex_drag(t, vx, force, omega, ratio,
+                                               transient=transient)}
+
+
 def oscillatory_entries(out, drive, ratio, transient):
     """The summary's oscillatory keys of a run whose output ``out`` offers
     ``probe_arrays`` (the run loop's record), for the case's ``drive``; {} for a
@@ -111,12 +131,5 @@ def oscillatory_entries(out, drive, ratio, transient):
     recorded one that held it, ``drive_fx``)."""
     if not getattr(drive, "oscillatory", False):
         return {}
-    if getattr(drive, "oscillating_velocity", False):
-        a = out.probe_arrays(("t", "vx", "drive_fx"))
-        e = complex_drag(a["t"], a["vx"], a["drive_fx"], drive.omega, ratio,
-                         transient=transient, response="force")
-        return {"V0": drive.V0, "V1": drive.V1, **e}
-    a = out.probe_arrays(("t", "vx"))
-    force = drive.F0 + drive.F1 * np.sin(drive.omega * a["t"])
-    e = complex_drag(a["t"], a["vx"], force, drive.omega, ratio, transient=transient)
-    return {"F0": drive.F0, "F1": drive.F1, **e}
+    a = out.probe_arrays(("t", "vx", "drive_fx"))
+    return record_entries(a["t"], a["vx"], a["drive_fx"], drive, ratio, transient)

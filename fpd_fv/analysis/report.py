@@ -29,6 +29,7 @@ import xarray as xr
 from .. import __version__
 from ..files import write_json_atomic
 from .drag import STUCK_TRAVEL, TRANSIENT, impulse, travel_windows
+from .oscillatory import record_entries
 from .summary import probe_summary, rest_frame_factor, run_window
 from .io import open_run
 from .maps import (density_maps, displacement_correlation, dissipation_summary,
@@ -83,14 +84,17 @@ def _analyze(run, lags, transient, figures):
                                       "solid_fy", "drive_fx", "hosts_x", "ring_dx",
                                       "ring_n") if k in p.variables}
     drive = run.case.get("drive") or {}
-    held = drive.get("mode") == "velocity"
-    ratio = None
-    if held:
-        s = run.summary
-        ratio = float(s.get("Omega2_probe", math.nan)) / float(s.get("Omega_probe", math.nan))
+    # a prescribed velocity, steady or the offset V0 > 0 of an oscillating one
+    V_held = (drive.get("V") if drive.get("mode") == "velocity" else
+              drive.get("V0") if drive.get("mode") == "oscillatory" and drive.get("V1")
+              else None) or None
+    held = V_held is not None
+    s = run.summary
+    ratio = float(s.get("Omega2_probe", math.nan)) / float(s.get("Omega_probe", math.nan))
     drag, entries = probe_summary(probe, F_eff, ap, L, transient=transient,
                                   stuck_travel=float(rcase.get("stuck_travel", STUCK_TRAVEL)),
-                                  V=float(drive["V"]) if held else None, ratio=ratio,
+                                  V=float(V_held) if held else None,
+                                  ratio=ratio if held else None,
                                   **win,
                                   rest_factor=rest_frame_factor(run.summary)
                                   if "Omega_probe" in run.summary else 1.0)
@@ -100,6 +104,12 @@ def _analyze(run, lags, transient, figures):
         x = impulse(t, probe["drive_fx"])
     moving = not drag.stuck
     tau_p = ap / V if moving else None
+    if drive.get("mode") == "oscillatory" and "vx" in p.variables:
+        # the complex drag over the last whole periods after the transient fraction
+        entries.update(record_entries(t, p["vx"].values, p["drive_fx"].values
+                                      if "drive_fx" in p.variables else np.zeros_like(t),
+                                      drive, ratio, transient if isinstance(
+                                          transient, (int, float)) else drag.t_start / t[-1]))
     res = {
         "version": __version__,
         "a_probe": ap,
