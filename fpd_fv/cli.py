@@ -180,7 +180,7 @@ def _result_line(summary: dict, path: Path) -> str:
                   or summary.get("drive_mode") == "oscillatory"):
         head += f" ({', '.join(flags)}: see the warnings above)"
     drive = (f"V = {num('V', '.4g')} held, F_mean = {num('F_mean', '.4g')} {pm} "
-             f"{num('F_err', '.2g')}" if summary.get("drive_mode") == "velocity" else
+             f"{num('F_err', '.2g')}" if summary.get("V") is not None else
              f"V_mean = {num('V_mean', '.4g')}, F_eff = {num('F_eff', '.4g')}")
     return (f"{head}  ({drive}, "
             f"steps = {summary.get('steps', 'n/a')}, "

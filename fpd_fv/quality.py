@@ -91,8 +91,7 @@ def quality_flags(summary: dict) -> dict:
     stuck = bool(summary.get("stuck"))
     drift = _num(summary.get("steady_drift"))
     if not stuck and drift is not None and abs(drift) > MAX_DRIFT:
-        what = ("drive force" if summary.get("drive_mode") == "velocity"
-                else "probe velocity")
+        what = ("drive force" if summary.get("V") is not None else "probe velocity")
         flags["steady_drift"] = (f"the {what} changed by {100 * drift:+.0f} % between "
                                  f"the halves of the averaging window (limit "
                                  f"{100 * MAX_DRIFT:.0f} %): not steady, raise [run] t_end")

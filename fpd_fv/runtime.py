@@ -72,7 +72,9 @@ def _instant_drag(m, info):
     prescribed velocity (Omega'_0/Omega_0) F(t) / V."""
     held = getattr(m, "held", None)
     if held is not None:
-        return m.Omega0p / m.Omega0 * info.drive_fx / held[0] if held[0] else float("nan")
+        if m.drive.oscillating_velocity:  # F(t)/V(t) blows up at V's zero crossings
+            return float("nan")
+        return m.Omega0p / m.Omega0 * info.drive_fx / held[0]
     return m.F_eff / info.probe_vx if info.probe_vx > 0 else float("nan")
 
 

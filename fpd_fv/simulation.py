@@ -559,8 +559,9 @@ class Simulation:
         drag, entries = probe_summary(arr, m.F_eff, case.a_probe, case.system.L,
                                       transient=r.transient, stuck_travel=r.stuck_travel,
                                       V=d.V_steady or None, ratio=ratio,
-                                      **run_window(r), rest_factor=m.rest_frame_factor)
-        ok = drag.C_D is not None
+                                      **run_window(r), rest_factor=m.rest_frame_factor,
+                                      steady=d.has_steady_part)
+        ok = entries["C_D"] is not None  # None too for a drive with no steady part
         if d.velocity and d.V_steady:  # F_eff / V with the force measured: F_mean / V
             hydro = (drag.F_mean / d.V_steady, drag.F_err / d.V_steady)
         elif d.velocity:  # an oscillating velocity without a steady part
@@ -582,7 +583,7 @@ class Simulation:
         if d.velocity:
             summary.update(V=d.V_steady, transverse=d.transverse)
         summary.update(oscillatory_entries(self.out, d, ratio, r.transient))
-        summary.update(m.summary_entries(drag.C_D, self.kinds))
+        summary.update(m.summary_entries(entries["C_D"], self.kinds))
         C1 = summary.get("C_D1")
         summary["C_D_ratio_err"] = drag.C_D_err / C1 if (ok and C1) else None
         summary["quality_flags"] = quality_flags(summary)

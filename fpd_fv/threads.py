@@ -134,9 +134,16 @@ def _pool_started() -> bool:
     return bool(getattr(parallel, "_is_initialized", True))
 
 
+_policy_set = False  # whether set_threads chose the wait policy (PASSIVE_MIN_L)
+
+
 def wait_policy() -> str:
-    """How idle OpenMP threads wait: the environment's ``OMP_WAIT_POLICY`` (or
-    ``GOMP_SPINCOUNT=N``), else "default" (libgomp's bounded spin)."""
+    """How idle OpenMP threads wait, as asked of libgomp when its pool started: the
+    environment's ``OMP_WAIT_POLICY`` (or ``GOMP_SPINCOUNT=N``), else "default"
+    (libgomp's bounded spin); "PASSIVE (set by fpd_fv)" when :func:`set_threads`
+    chose it."""
+    if _policy_set:
+        return "PASSIVE (set by fpd_fv)"
     if os.environ.get("OMP_WAIT_POLICY"):
         return os.environ["OMP_WAIT_POLICY"].upper()
     if os.environ.get("GOMP_SPINCOUNT"):
@@ -161,7 +168,9 @@ def set_threads(n: int | None = None, lattice: int | None = None) -> int:
             and wait_policy() == "default" and os.environ.get("NUMBA_THREADING_LAYER",
                                                               DEFAULT_LAYER) == "omp"
             and not _pool_started()):
-        os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+        os.environ["OMP_WAIT_POLICY"] = "PASSIVE"  # inherited by child processes too
+        global _policy_set
+        _policy_set = True
     numba.set_num_threads(n)
     _configured = n
     return n

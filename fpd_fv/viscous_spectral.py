@@ -81,6 +81,7 @@ class SpectralPreconditioner:
             np.broadcast_to((np.exp(1j * ty) - 1.0)[None, :], shape))
         self.d2 = (np.abs(self.div_symbol_x) ** 2 + np.abs(self.div_symbol_y) ** 2)
         self._key = None
+        self._pool = None  # the helper thread of the split transforms (_helper)
         self._zh = np.empty((2, L, L // 2 + 1), complex)
         #: whether the current (alpha, eta0) runs in float32 (see :meth:`set`)
         self.single = False
@@ -140,37 +141,40 @@ class SpectralPreconditioner:
             src = r.reshape(2, L, L)
             zh = self._zh
             symbols = (self.div_symbol_x, self.div_symbol_y, self.inv_a, self.c)
+        w = fft_workers(self.workers)
         if not self._split():
-            w = fft_workers(self.workers)
             rh = sfft.rfft2(src, workers=w)
             _spectral_apply(rh[0], rh[1], *symbols, zh[0], zh[1])
             return sfft.irfft2(zh, s=(L, L), workers=w, overwrite_x=True)
-        pool = _helper_thread()
-        later = pool.submit(sfft.rfft2, src[1], workers=1)
-        ru = sfft.rfft2(src[0], workers=1)
-        rv = later.result()
+        half = max(1, w // 2)  # each component on half the threads
+        pool = self._helper()
+        later = pool.submit(sfft.rfft2, src[1], workers=half)
+        try:
+            ru = sfft.rfft2(src[0], workers=half)
+        finally:  # never leave the helper writing into a buffer the next call reuses
+            rv = later.result()
         _spectral_apply(ru, rv, *symbols, zh[0], zh[1])
-        later = pool.submit(sfft.irfft2, zh[1], s=(L, L), workers=1, overwrite_x=True)
-        zu = sfft.irfft2(zh[0], s=(L, L), workers=1, overwrite_x=True)
-        return zu, later.result()
+        later = pool.submit(sfft.irfft2, zh[1], s=(L, L), workers=half, overwrite_x=True)
+        try:
+            zu = sfft.irfft2(zh[0], s=(L, L), workers=half, overwrite_x=True)
+        finally:
+            zv = later.result()
+        return zu, zv
+
+    def _helper(self):
+        """This preconditioner's own helper thread (started on first use; it ends
+        with the preconditioner), so that simulations in separate threads do not
+        queue behind one another."""
+        if self._pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(1, thread_name_prefix="fpd_fv-fft")
+        return self._pool
 
     def apply_dots(self, r, r_old, out):
         """out = P^-1 r (float64, flat) and return (r . out, r_old . out), fused."""
         zu, zv = self._transform(r)
         return _store_dots(zu.reshape(-1), zv.reshape(-1), r, r_old, out, 2 * self.L)
-
-
-_HELPER = None
-
-
-def _helper_thread():
-    """The one helper thread of the split transforms (started on first use)."""
-    global _HELPER
-    if _HELPER is None:
-        from concurrent.futures import ThreadPoolExecutor
-
-        _HELPER = ThreadPoolExecutor(1, thread_name_prefix="fpd_fv-fft")
-    return _HELPER
 
 
 # The kernels of the flexible CG are parallel over the 2 L rows of length L of a flat

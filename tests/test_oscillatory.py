@@ -354,3 +354,18 @@ def test_analyze_gives_the_complex_drag_of_the_run(tmp_path):
             assert a[k] == pytest.approx(s[k], rel=1e-12), (amp, k)
         if "V0" in amp:
             assert a["C_D"] == pytest.approx(s["C_D"], rel=1e-12)
+
+
+def test_a_drive_without_steady_part_has_no_steady_drag():
+    """An oscillating force with F0 = 0 (or velocity with V0 = 0) has no steady drag:
+    C_D, stuck and the state are None (not 'stuck' from a probe that does not drift),
+    while the complex drag is measured; with an offset the steady entries are there."""
+    base = {"method": "rd", "system": {"L": 64}, "run": {"t_end": 1000.0}}
+    for drive in ({"mode": "oscillatory", "F1": 0.1, "omega": 0.05},
+                  {"mode": "oscillatory", "V1": 1e-3, "omega": 0.05}):
+        s = fpd_fv.Simulation({**base, "drive": drive}).run().close()
+        assert s["C_D"] is None and s["stuck"] is None and s["state"] is None, drive
+        assert s["C_D_ratio"] is None and s["C_D_real"] > 0
+    s = fpd_fv.Simulation({**base, "drive": {"mode": "oscillatory", "F0": 0.2, "F1": 0.1,
+                                             "omega": 0.05}}).run().close()
+    assert s["C_D"] is not None and s["stuck"] is False

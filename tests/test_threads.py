@@ -171,7 +171,7 @@ def test_idle_threads_do_not_spin(tmp_path):
 
 @two_threads
 @pytest.mark.parametrize("lattice, env, policy", [
-    (1024, {}, "PASSIVE"), (64, {}, "default"),
+    (1024, {}, "PASSIVE (set by fpd_fv)"), (64, {}, "default"),
     (1024, {"GOMP_SPINCOUNT": "5000"}, "GOMP_SPINCOUNT=5000")])
 def test_large_lattices_with_two_threads_sleep_when_idle(tmp_path, lattice, env, policy):
     # two threads on a large lattice: idle OpenMP threads sleep at once (set before the
@@ -199,9 +199,10 @@ def test_large_lattices_with_two_threads_sleep_when_idle(tmp_path, lattice, env,
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=300, cwd=tmp_path, env=clean)
     assert r.returncode == 0, r.stderr
-    n, got, cpu = r.stdout.split()
+    head, cpu = r.stdout.strip().rsplit(maxsplit=1)  # "N POLICY (may hold spaces) CPU"
+    n, got = head.split(maxsplit=1)
     assert n == "2" and got == policy
-    if policy == "PASSIVE":
+    if policy.startswith("PASSIVE"):
         # both threads asleep in the gaps: a spinning pool would burn up to one core
         # (1 s/s) on top of the regions themselves
         assert float(cpu) < 0.35
@@ -234,3 +235,32 @@ def test_a_one_core_affinity_mask_gives_one_thread(tmp_path):
                        timeout=120, cwd=tmp_path, env=env)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "1"
+
+
+@two_threads
+@pytest.mark.parametrize("precision", ["single", "double"])
+def test_split_transforms_equal_the_batched_ones_bit_for_bit(precision, monkeypatch,
+                                                            restore_threads):
+    """The preconditioner's u and v transforms side by side on two threads (from
+    SPLIT_MIN_L; lowered here to a small lattice) give the batched call's bits, for
+    P^-1 r and its fused dot products, with 1 and 2 threads."""
+    from fpd_fv import viscous_spectral as vs
+
+    L = 24
+    rng = np.random.default_rng(5)
+    r, r_old = rng.standard_normal(2 * L * L), rng.standard_normal(2 * L * L)
+    P = vs.SpectralPreconditioner(L, precision=precision)
+    P.set(0.3, 2.0)
+    out = []
+    for n, split_from in ((1, 10 ** 9), (2, 10 ** 9), (2, 16)):
+        numba.set_num_threads(n)
+        monkeypatch.setattr(vs, "SPLIT_MIN_L", split_from)
+        assert P._split() == (n >= 2 and split_from <= L)
+        z, z2 = np.empty_like(r), np.empty_like(r)
+        dots = P.apply_dots(r, r_old, z)
+        P.apply(r, z2)
+        out.append((z, dots, z2))
+    for z, dots, z2 in out[1:]:
+        assert np.array_equal(z, out[0][0]) and dots == out[0][1]
+        assert np.array_equal(z2, out[0][2])
+    assert np.array_equal(out[0][0], out[0][2])

@@ -89,6 +89,9 @@ def _analyze(run, lags, transient, figures):
               drive.get("V0") if drive.get("mode") == "oscillatory" and drive.get("V1")
               else None) or None
     held = V_held is not None
+    # an oscillating drive without offset has no steady drag (probe_summary's steady)
+    steady = (drive.get("mode") != "oscillatory"
+              or float((drive.get("V0") if drive.get("V1") else drive.get("F0")) or 0.0) > 0.0)
     s = run.summary
     ratio = float(s.get("Omega2_probe", math.nan)) / float(s.get("Omega_probe", math.nan))
     drag, entries = probe_summary(probe, F_eff, ap, L, transient=transient,
@@ -97,12 +100,12 @@ def _analyze(run, lags, transient, figures):
                                   ratio=ratio if held else None,
                                   **win,
                                   rest_factor=rest_frame_factor(run.summary)
-                                  if "Omega_probe" in run.summary else 1.0)
+                                  if "Omega_probe" in run.summary else 1.0, steady=steady)
     V = drag.V_mean
     if held:
         # the series and spectrum below are those of the drive force, F(t)/F_mean
         x = impulse(t, probe["drive_fx"])
-    moving = not drag.stuck
+    moving = not drag.stuck and steady
     tau_p = ap / V if moving else None
     if drive.get("mode") == "oscillatory" and "vx" in p.variables:
         # the complex drag over the last whole periods after the transient fraction
@@ -120,8 +123,8 @@ def _analyze(run, lags, transient, figures):
         "tau_p": tau_p,
     }
     C1 = run.summary.get("C_D1")
-    if C1 and drag.C_D is not None:
-        res["C_D_ratio"] = drag.C_D / float(C1)
+    if C1 and entries["C_D"] is not None:
+        res["C_D_ratio"] = entries["C_D"] / float(C1)
         res["C_D_ratio_err"] = drag.C_D_err / float(C1)
 
     data = {}

@@ -14,7 +14,7 @@ __all__ = ["probe_summary", "run_window", "rest_frame_factor"]
 def probe_summary(probe, F_eff, a_probe, L, transient=TRANSIENT,
                   stuck_travel=STUCK_TRAVEL, V=None, ratio=None, *, window="time",
                   window_travel=WINDOW_TRAVEL, rest_factor=1.0,
-                  flow_travel=FLOW_TRAVEL, arrest_travel=ARREST_TRAVEL):
+                  flow_travel=FLOW_TRAVEL, arrest_travel=ARREST_TRAVEL, steady=True):
     """The drag entries of a run, from its probe record: ``(DragResult, entries)``.
 
     ``probe`` maps "t", "x" and (when recorded) "dt", "fluid_fx", "fluid_fy",
@@ -33,7 +33,27 @@ def probe_summary(probe, F_eff, a_probe, L, transient=TRANSIENT,
     F_err, dF_over_F, F_corr_time in place of the velocity's statistics, V_mean = V,
     dV_over_V None and stuck False; the force decomposition is then divided by the
     measured effective force ratio F_mean.
+
+    ``steady=False``: a drive with no steady part (an oscillating force with F0 = 0 or
+    velocity with V0 = 0): the drag, its frames, stuck, converged and the state are
+    None (there is no steady drag to measure; the response is the complex drag).
     """
+    d, e = _probe_summary(probe, F_eff, a_probe, L, transient, stuck_travel, V, ratio,
+                          window, window_travel, rest_factor, flow_travel, arrest_travel)
+    if not steady:
+        for k in NO_STEADY_KEYS:
+            if k in e:
+                e[k] = None
+    return d, e
+
+
+#: the entries of :func:`probe_summary` that a drive with no steady part leaves None
+NO_STEADY_KEYS = ("C_D", "C_D_err", "C_D_rest", "C_D_rest_err", "C_D_rel", "C_D_rel_err",
+                  "dV_over_V", "stuck", "converged", "state")
+
+
+def _probe_summary(probe, F_eff, a_probe, L, transient, stuck_travel, V, ratio, window,
+                   window_travel, rest_factor, flow_travel, arrest_travel):
     if V is not None:
         d, e = _velocity_summary(probe, a_probe, L, transient, V, ratio, window,
                                  window_travel)

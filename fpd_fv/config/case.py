@@ -304,7 +304,8 @@ def _check_drive(chk: _Checker, raw: Mapping, drive: dict) -> None:
     if drive["mode"] == "oscillatory":
         if "V0" in osc:
             raise chk.fail(f"[drive] V0 = {_show(osc['V0'])}: ",
-                           "needs V1 (the oscillating velocity V0 + V1 sin(omega t))")
+                           "needs V1 (the oscillating velocity V0 + V1 sin(omega t)); "
+                           "with F1 give F0, F1 for an oscillating force, not V0")
         for k in ("F1", "omega"):
             if drive[k] is None:
                 raise chk.fail('[drive] mode = "oscillatory": ',

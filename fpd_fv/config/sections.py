@@ -83,6 +83,14 @@ class Drive:
         return self.mode == "oscillatory" and self.V1 is not None
 
     @property
+    def has_steady_part(self) -> bool:
+        """False for an oscillating drive without offset (F0 = 0, or V0 = 0): it has no
+        steady drag to measure."""
+        if not self.oscillatory:
+            return True
+        return (self.V0 if self.oscillating_velocity else self.F0) > 0.0
+
+    @property
     def V_steady(self) -> float | None:
         """The prescribed velocity's steady part: V, or V0 of an oscillating velocity
         (None for a force drive)."""
@@ -112,9 +120,9 @@ class Drive:
         if self.oscillating_velocity:
             import math
 
-            w = self.omega
-            return (self.V0 * dt
-                    + self.V1 / w * (math.cos(w * t) - math.cos(w * (t + dt))))
+            w = self.omega  # cos(wt) - cos(w(t + dt)), without its cancellation
+            return (self.V0 * dt + 2.0 * self.V1 / w * math.sin(w * (t + 0.5 * dt))
+                    * math.sin(0.5 * w * dt))
         return self.V * dt
 
     @property

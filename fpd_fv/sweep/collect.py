@@ -144,12 +144,13 @@ def _drag_entries(outdir: Path, s: dict, case) -> dict:
                              stuck_travel=case.run.stuck_travel,
                              V=dr.V_steady or None,
                              ratio=float(s["Omega2_probe"]) / float(s["Omega_probe"]),
-                             **run_window(case.run), rest_factor=rest_frame_factor(s))
+                             **run_window(case.run), rest_factor=rest_frame_factor(s),
+                             steady=dr.has_steady_part)
     except (OSError, KeyError, ValueError):
         return s
     out = dict(s, **e)
     C1 = s.get("C_D1")
-    ok = d.C_D is not None
+    ok = e["C_D"] is not None
     out["C_D_ratio"] = d.C_D / C1 if (ok and C1) else None
     if not case.drive.velocity:
         out["C_D_hydro"] = s["F"] / d.V_mean if ok and s.get("F") else None
