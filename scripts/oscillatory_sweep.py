@@ -92,6 +92,31 @@ def rows_of(sweep_dir):
     return rows
 
 
+#: the columns that name a point (a rerun replaces its row)
+KEY = ("method", "L", "phi_requested", "F1", "omega", "seed")
+
+
+def merge_csv(path, rows):
+    """Write ``rows`` into the CSV at ``path``, keeping the rows already there of other
+    points (a sweep run for one L leaves the other L's rows alone)."""
+    def key(r):
+        return tuple(str(float(r[k])) if k not in ("method",) else r[k] for k in KEY)
+
+    old = {}
+    if path.is_file():
+        with open(path, newline="", encoding="utf-8") as fh:
+            old = {key(r): r for r in csv.DictReader(fh)}
+    for r in rows:
+        old[key(r)] = {k: ("" if r[k] is None else r[k]) for k in COLUMNS}
+    merged = sorted(old.values(), key=lambda r: (r["method"], int(float(r["L"])),
+                                                 float(r["phi_requested"]), float(r["F1"]),
+                                                 float(r["omega"])))
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, COLUMNS, lineterminator="\n")
+        w.writeheader()
+        w.writerows({k: r.get(k, "") for k in COLUMNS} for r in merged)
+
+
 def crossover(rows):
     """omega where C'' changes sign between neighbouring omegas (log-interpolated), or
     None."""
@@ -156,11 +181,7 @@ def main(argv=None):
         args.data.mkdir(parents=True, exist_ok=True)
         targets.append(args.data / f"{NAME}{'-quick' if quick else ''}.csv")
     for path in targets:
-        with open(path, "w", newline="", encoding="utf-8") as fh:
-            w = csv.DictWriter(fh, COLUMNS, lineterminator="\n")
-            w.writeheader()
-            for r in rows:
-                w.writerow({k: ("" if r[k] is None else r[k]) for k in COLUMNS})
+        merge_csv(path, rows)
 
     # ------------------------------------------------------------ table and figure
     groups = sorted({(r["method"], r["L"], r["phi_requested"], r["F1"]) for r in rows})
