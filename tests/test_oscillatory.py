@@ -369,3 +369,27 @@ def test_a_drive_without_steady_part_has_no_steady_drag():
     s = fpd_fv.Simulation({**base, "drive": {"mode": "oscillatory", "F0": 0.2, "F1": 0.1,
                                              "omega": 0.05}}).run().close()
     assert s["C_D"] is not None and s["stuck"] is False
+
+
+@pytest.mark.parametrize("method, L", [("rd", 64), ("fpd", 32)])
+def test_a_steady_offset_alone_reproduces_the_constant_force_run_exactly(method, L):
+    """The oscillatory code path with F1 = 0 (a drive the case file refuses, built here
+    past the checks) and the offset F0 = F steps exactly as the constant force F: the
+    same positions and velocities bit for bit after 300 steps of a packing."""
+    import dataclasses
+
+    from fpd_fv.start import build_method
+    from fpd_fv.timestep import Stepper
+
+    const = Case.from_dict({"method": method, "system": {"L": L, "phi": 0.5},
+                            "drive": {"F": 0.3}})
+    osc = dataclasses.replace(const, drive=dataclasses.replace(
+        const.drive, mode="oscillatory", F0=0.3, F1=0.0, omega=0.01))
+    assert osc.drive.oscillatory and osc.drive.force(123.4) == 0.3
+    out = []
+    for case in (const, osc):
+        m, _, _ = build_method(case)
+        Stepper(m, TimeStep.fixed_step(0.5)).run(steps=300)
+        out.append((m.pos.copy(), m.vel.copy(), m.t))
+    assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
+    assert out[0][2] == out[1][2]
