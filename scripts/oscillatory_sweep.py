@@ -22,7 +22,8 @@ Run:   python scripts/oscillatory_sweep.py --quick   (L = 32, Phi = 0.5, 2 omega
        python scripts/oscillatory_sweep.py           (L = 64 and 128, Phi = 0.5 and
                                                       0.65, F1 = 0.02 and 0.5, 5
                                                       omegas, both methods: 80 points,
-                                                      about 1.5 core-hours)
+                                                      0.22 core-h at L = 64 and 0.55
+                                                      at L = 128, measured)
 Writes RESULTS/oscillatory_sweep.{csv,png} (RESULTS: --out, default
 results/oscillatory_sweep[-quick]); with --data, DATA/oscillatory_sweep.csv; with
 --docs, DOCS/oscillatory_sweep[-quick].png.
@@ -166,9 +167,20 @@ def main(argv=None):
         rows = rows_of(out / "sweep")
     # the lone probe of the same lattice beside each finished FPD point (a sparse LU
     # an omega: seconds at L = 64, about 90 s at L = 128)
+    known = {}  # C*^(1) already in the tables: not solved again
+    for path in (out / f"{NAME}.csv", args.data and args.data / f"{NAME}.csv"):
+        if path and path.is_file():
+            with open(path, newline="", encoding="utf-8") as fh:
+                for r in csv.DictReader(fh):
+                    if r["C1_real"]:
+                        known[(int(float(r["L"])), float(r["omega"]))] = complex(
+                            float(r["C1_real"]), float(r["C1_imag"]))
     if "fpd" in args.methods:
         for L in sorted({r["L"] for r in rows if r["method"] == "fpd"}):
-            ref = lone_reference(L, omegas)
+            missing = [w for w in omegas if (L, w) not in known]
+            ref = {w: known[(L, w)] for w in omegas if (L, w) in known}
+            if missing:
+                ref.update(lone_reference(L, missing))
             for r in rows:
                 if r["method"] == "fpd" and r["L"] == L and r["omega"] in ref:
                     r["C1_real"], r["C1_imag"] = float(ref[r["omega"]].real), float(
