@@ -22,8 +22,8 @@ Run:   python scripts/oscillatory_sweep.py --quick   (L = 32, Phi = 0.5, 2 omega
        python scripts/oscillatory_sweep.py           (L = 64 and 128, Phi = 0.5 and
                                                       0.65, F1 = 0.02 and 0.5, 5
                                                       omegas, both methods: 80 points,
-                                                      0.22 core-h at L = 64 and 0.55
-                                                      at L = 128, measured)
+                                                      0.13 core-h of runs at L = 64
+                                                      and 0.45 at L = 128, measured)
 Writes RESULTS/oscillatory_sweep.{csv,png} (RESULTS: --out, default
 results/oscillatory_sweep[-quick]); with --data, DATA/oscillatory_sweep.csv; with
 --docs, DOCS/oscillatory_sweep[-quick].png.
