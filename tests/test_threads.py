@@ -140,6 +140,16 @@ def test_threads_option_is_checked_and_logged(tmp_path, monkeypatch, capsys,
     assert "threads: 1 (Numba threading layer" in log
 
 
+def _clean_env():
+    """The environment of a fresh process with no thread or wait-policy setting of its
+    own, importing this checkout's fpd_fv."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "NUMBA_THREADING_LAYER",
+                        "NUMBA_NUM_THREADS")}
+    env["PYTHONPATH"] = str(Path(fpd_fv.__file__).resolve().parents[1])
+    return env
+
+
 def test_idle_threads_do_not_spin(tmp_path):
     # after a parallel kernel, the idle pool must not burn CPU (libgomp's default
     # bounded spin; it fails with OMP_WAIT_POLICY=ACTIVE, an unbounded spin)
@@ -153,10 +163,7 @@ def test_idle_threads_do_not_spin(tmp_path):
         "pcg_jacobi(e, e, 1.0, b, np.zeros_like(b), 1e-8, 500, *w, np.empty((3, L)))\n"
         "t0 = time.process_time(); time.sleep(0.5); cpu = time.process_time() - t0\n"
         "print(n, numba.threading_layer(), cpu)\n")
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "NUMBA_THREADING_LAYER",
-                        "NUMBA_NUM_THREADS")}
-    env["PYTHONPATH"] = str(Path(fpd_fv.__file__).resolve().parents[1])
+    env = _clean_env()
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=300, cwd=tmp_path, env=env)
     assert r.returncode == 0, r.stderr
@@ -191,11 +198,7 @@ def test_large_lattices_with_two_threads_sleep_when_idle(tmp_path, lattice, env,
         "    _cg_direction(p, z, 0.5); time.sleep(0.001)\n"
         "cpu = (time.process_time() - c0) / (time.perf_counter() - w0)\n"
         "print(n, threads.wait_policy(), cpu)\n")
-    clean = {k: v for k, v in os.environ.items()
-             if k not in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "NUMBA_THREADING_LAYER",
-                          "NUMBA_NUM_THREADS")}
-    clean["PYTHONPATH"] = str(Path(fpd_fv.__file__).resolve().parents[1])
-    clean.update(env)
+    clean = {**_clean_env(), **env}
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=300, cwd=tmp_path, env=clean)
     assert r.returncode == 0, r.stderr
