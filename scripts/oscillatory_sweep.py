@@ -13,7 +13,8 @@ L = 256).  omega spans four decades from the probe's own time scales: RD's M/zet
 (about 13 tau) and FPD's viscous time a^2 rho/eta_s (80 tau) sit inside it, the box's
 L^2 rho/eta_s (4096 tau at L = 64) near its low end.  Every run starts from a random
 packing, lasts at least T_MIN (the packing's start relaxes) and at least PERIODS whole
-periods after the 30 % transient the lock-in leaves out; one seed.
+periods after the 30 % transient the lock-in leaves out; one seed unless --seeds says
+more (each seed its own curve in the table and the figure).
 
 Units: lattice units (spacing 1, rho = eta_s = 1).
 
@@ -137,7 +138,12 @@ def main(argv=None):
                     help="run only these methods")
     ap.add_argument("--F1", type=float, nargs="+", default=None,
                     help="run only these amplitudes of the mode's list")
+    ap.add_argument("--seeds", type=int, default=1, help="random starts per point")
+    ap.add_argument("--first-seed", type=int, default=1, metavar="K",
+                    help="run only seeds K..SEEDS")
     args = ap.parse_args(argv)
+    if not 1 <= args.first_seed <= args.seeds:
+        ap.error(f"--first-seed {args.first_seed}: must lie in 1..--seeds ({args.seeds})")
     out = study_out(args, f"results/{NAME}")
     quick = args.quick
     omegas = OMEGA_QUICK if quick else OMEGA_FULL
@@ -154,10 +160,10 @@ def main(argv=None):
     base = {"system": {"probe": "A"},
             "drive": {"mode": "oscillatory", "F1": F1s[0], "omega": omegas[0]},
             "output": {"particles_every": 0.0, "fields_every": 0.0}}
-    points = [{"method": m, "L": L, "phi": phi, "F1": F1, "omega": w, "seed": 1,
+    points = [{"method": m, "L": L, "phi": phi, "F1": F1, "omega": w, "seed": seed,
                "run.t_end": run_length(w, 2 if quick else PERIODS, t_min)}
               for m in args.methods for L in Ls for phi in phis for F1 in F1s
-              for w in omegas]
+              for w in omegas for seed in range(args.first_seed, args.seeds + 1)]
     write_sweep(out / "sweep", base, points=points,
                 dims=["method", "L", "phi", "F1", "omega", "seed"],
                 header=__doc__.split("\n\n")[0])
@@ -196,16 +202,18 @@ def main(argv=None):
         merge_csv(path, rows)
 
     # ------------------------------------------------------------ table and figure
-    groups = sorted({(r["method"], r["L"], r["phi_requested"], r["F1"]) for r in rows})
-    print(f"{'method':>6} {'L':>4} {'phi':>5} {'F1':>5} {'omega':>8} {'Cp':>10} "
+    def group(r):  # one curve C*(omega): a method, box, area fraction, amplitude, seed
+        return r["method"], r["L"], r["phi_requested"], r["F1"], r["seed"]
+
+    groups = sorted({group(r) for r in rows})
+    print(f"{'method':>6} {'L':>4} {'phi':>5} {'F1':>5} {'seed':>4} {'omega':>8} {'Cp':>10} "
           f"{'err':>8} {'Cpp':>10} {'err':>8} {'h2':>7} {'h3':>7} {'C1p':>8} {'C1pp':>8}")
     for g in groups:
-        sel = sorted((r for r in rows if (r["method"], r["L"], r["phi_requested"], r["F1"]) == g),
-                     key=lambda r: r["omega"])
+        sel = sorted((r for r in rows if group(r) == g), key=lambda r: r["omega"])
         for r in sel:
             def f(x, fmt="10.4g"):
                 return format(x, fmt) if x is not None else " " * int(fmt.split(".")[0])
-            print(f"{g[0]:>6} {g[1]:>4} {g[2]:>5} {g[3]:>5} {r['omega']:>8.0e} "
+            print(f"{g[0]:>6} {g[1]:>4} {g[2]:>5} {g[3]:>5} {g[4]:>4} {r['omega']:>8.0e} "
                   f"{f(r['C_D_real'])} {f(r['C_D_real_err'], '8.2g')} {f(r['C_D_imag'])} "
                   f"{f(r['C_D_imag_err'], '8.2g')} {f(r['harmonic_2'], '7.2g')} "
                   f"{f(r['harmonic_3'], '7.2g')} {f(r['C1_real'], '8.4g')} "
@@ -224,14 +232,14 @@ def main(argv=None):
         for g in groups:
             if g[2] != phi:
                 continue
-            sel = sorted((r for r in rows if (r["method"], r["L"], r["phi_requested"],
-                                               r["F1"]) == g and r["C_D_real"] is not None),
+            sel = sorted((r for r in rows if group(r) == g and r["C_D_real"] is not None),
                          key=lambda r: r["omega"])
             if not sel:
                 continue
             w = np.array([r["omega"] for r in sel])
             ls = "-" if g[3] == max(F1s) else "--"
-            lab = f"{g[0].upper()} L={g[1]} F1={g[3]:g}"
+            lab = f"{g[0].upper()} L={g[1]} F1={g[3]:g}" + (f" s{g[4]}" if args.seeds > 1
+                                                              else "")
             ax.plot(w, [r["C_D_real"] for r in sel], marker[g[1]] + ls, color=color[g[0]],
                     ms=4, label=f"C' {lab}")
             ax.plot(w, [abs(r["C_D_imag"]) for r in sel], marker[g[1]] + ls,

@@ -328,6 +328,10 @@ def test_the_frequency_sweep_script_sizes_its_runs_for_whole_periods(tmp_path):
     assert osc.main(["--plot-only", "--out", str(tmp_path / "s")]) == 0
     points = tomllib.loads((tmp_path / "s" / "sweep" / "sweep.toml").read_text())["points"]
     assert len(points) == 2 * 2 * 2 * 2 * len(osc.OMEGA_FULL)
+    assert osc.main(["--plot-only", "--seeds", "3", "--first-seed", "2", "--L", "64",
+                     "--out", str(tmp_path / "t")]) == 0
+    more = tomllib.loads((tmp_path / "t" / "sweep" / "sweep.toml").read_text())["points"]
+    assert sorted({p["seed"] for p in more}) == [2, 3] and len(more) == 2 * 40
     for p in points:
         T = 2 * math.pi / p["omega"]
         t_end = p["run.t_end"] if "run.t_end" in p else p["run"]["t_end"]
