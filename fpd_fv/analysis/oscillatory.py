@@ -106,21 +106,17 @@ def complex_drag(t, vx, force, omega, ratio, transient=0.3, response="velocity")
 
 def record_entries(t, vx, drive_fx, drive, ratio, transient):
     """The oscillatory summary keys from a probe record (``t``, ``vx``, ``drive_fx``:
-    probe.nc's variables) and the case's ``[drive]`` table (a dict or a
-    :class:`fpd_fv.config.Drive`); {} for a steady drive.  What
-    :func:`oscillatory_entries` gives the run, for ``analyze``."""
-    get = drive.get if isinstance(drive, dict) else (lambda k, d=None: getattr(drive, k, d))
-    if get("mode") != "oscillatory":
+    probe.nc's variables) and the case's :class:`fpd_fv.config.Drive`; {} for a steady
+    drive.  What :func:`oscillatory_entries` gives the run, for ``analyze``."""
+    if not drive.oscillatory:
         return {}
-    omega = float(get("omega"))
-    if get("V1") is not None:
-        e = complex_drag(t, vx, drive_fx, omega, ratio, transient=transient,
+    if drive.oscillating_velocity:
+        e = complex_drag(t, vx, drive_fx, drive.omega, ratio, transient=transient,
                          response="force")
-        return {"V0": float(get("V0", 0.0) or 0.0), "V1": float(get("V1")), **e}
-    F0, F1 = float(get("F0", 0.0) or 0.0), float(get("F1"))
-    force = F0 + F1 * np.sin(omega * np.asarray(t, dtype=float))
-    return {"F0": F0, "F1": F1, **complex_drag(t, vx, force, omega, ratio,
-                                               transient=transient)}
+        return {"V0": drive.V0, "V1": drive.V1, **e}
+    force = drive.F0 + drive.F1 * np.sin(drive.omega * np.asarray(t, dtype=float))
+    return {"F0": drive.F0, "F1": drive.F1, **complex_drag(t, vx, force, drive.omega, ratio,
+                                                           transient=transient)}
 
 
 def oscillatory_entries(out, drive, ratio, transient):

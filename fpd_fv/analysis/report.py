@@ -68,6 +68,17 @@ def analyze(case_dir, lags=DEFAULT_LAGS, transient=None, figures=True) -> dict:
         run.close()
 
 
+def _drive_of(table: dict):
+    """The :class:`fpd_fv.config.Drive` of a run's resolved ``[drive]`` table (keys a
+    case of an earlier version lacks take their defaults)."""
+    import dataclasses
+
+    from ..config.sections import Drive
+
+    names = {f.name for f in dataclasses.fields(Drive)}
+    return Drive(**{k: v for k, v in table.items() if k in names})
+
+
 def _analyze(run, lags, transient, figures):
     out = run.outdir
     p = run.probe
@@ -83,15 +94,11 @@ def _analyze(run, lags, transient, figures):
     probe = {k: p[k].values for k in ("t", "x", "dt", "fluid_fx", "fluid_fy", "solid_fx",
                                       "solid_fy", "drive_fx", "hosts_x", "ring_dx",
                                       "ring_n") if k in p.variables}
-    drive = run.case.get("drive") or {}
+    drive = _drive_of(run.case.get("drive") or {})
     # a prescribed velocity, steady or the offset V0 > 0 of an oscillating one
-    V_held = (drive.get("V") if drive.get("mode") == "velocity" else
-              drive.get("V0") if drive.get("mode") == "oscillatory" and drive.get("V1")
-              else None) or None
+    V_held = drive.V_steady or None
     held = V_held is not None
-    # an oscillating drive without offset has no steady drag (probe_summary's steady)
-    steady = (drive.get("mode") != "oscillatory"
-              or float((drive.get("V0") if drive.get("V1") else drive.get("F0")) or 0.0) > 0.0)
+    steady = drive.has_steady_part  # an oscillating drive without offset: no steady drag
     s = run.summary
     ratio = float(s.get("Omega2_probe", math.nan)) / float(s.get("Omega_probe", math.nan))
     drag, entries = probe_summary(probe, F_eff, ap, L, transient=transient,
@@ -107,7 +114,7 @@ def _analyze(run, lags, transient, figures):
         x = impulse(t, probe["drive_fx"])
     moving = not drag.stuck and steady
     tau_p = ap / V if moving else None
-    if drive.get("mode") == "oscillatory" and "vx" in p.variables:
+    if drive.oscillatory and "vx" in p.variables:
         # the complex drag over the last whole periods after the transient fraction
         entries.update(record_entries(t, p["vx"].values, p["drive_fx"].values
                                       if "drive_fx" in p.variables else np.zeros_like(t),
