@@ -39,13 +39,22 @@ shared machine are noisy), each a median over repeats with its spread [min, max]
    held (free y, and y fixed) against the force-driven step, interleaved from the same
    developed state at dt = 16, and RD likewise at L = 256.
 
+8. The machine's ceiling for two threads: a streaming triad (a = b + s c, Numba
+   ``prange``) with 1 and 2 threads at a size that fits the last-level cache and at
+   one that streams from memory, and the viscous CG solve alone (the shipped
+   float32-preconditioned CG, 21 iterations on a random viscosity field with the dense
+   contrast) at L = 512 and 1024, 1 and 2 threads interleaved; each in a fresh process
+   set up as a run of that L sets it up (``threads.set_threads(2, lattice=L)``).  The
+   median ratio and the best-against-best ratio (the fastest repeat of each: the
+   least-contended state of a shared host), and the one-thread spread max/min.
+
 Figures 1-4 run on one Numba thread (``--threads``), like the one-worker FFT unit and
 serial LAMMPS they are measured against.
 
 Run (about 5 minutes with ``--quick``; the full run about 25 minutes, most of it
 figure 1's explicit run):
 
-    python scripts/bench.py [--quick] [--json bench.json] [--only 1,2,3,4,5,6,7]
+    python scripts/bench.py [--quick] [--json bench.json] [--only 1,2,3,4,5,6,7,8]
 
 Times through the run loop's own hooks (``Simulation(timers=..., on_loop_start=...)``,
 :class:`fpd_fv.timing.Timers`); reuses scripts/bench_particles.py (the RD benchmark and
@@ -64,6 +73,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -650,6 +660,94 @@ def fig7(Ls, repeats, steps):
     return rows
 
 
+# -- figure 8 ----------------------------------------------------------------------
+@numba.njit(parallel=True, cache=True)
+def _triad(a, b, c, s):
+    """a = b + s c: the streaming kernel of a bandwidth measurement."""
+    for i in numba.prange(a.size):
+        a[i] = b[i] + s * c[i]
+
+
+def ceiling_worker(L, repeats):
+    """In a fresh process: the triad's bandwidth (GB/s) with 1 and 2 threads at a
+    cache-resident and a memory-streaming size, and the viscous CG solve alone at
+    lattice L with 1 and 2 threads, interleaved."""
+    import numba
+
+    from fpd_fv import threads
+    from fpd_fv.viscous_spectral import SpectralPreconditioner, pcg_spectral_flexible
+
+    threads.set_threads(2, lattice=L)  # as a run of this L sets it up
+    out = {"L": L, "wait_policy": threads.wait_policy(), "layer": None}
+    tri = {}
+    for name, n in (("cache", 2 * 256 * 256), ("memory", 8_000_000)):
+        a, b, c = np.zeros(n), np.ones(n), np.ones(n)
+        gbs = {1: [], 2: []}
+        for th in (1, 2):
+            numba.set_num_threads(th)
+            _triad(a, b, c, 0.5)
+        for _ in range(4 * repeats):
+            for th in (1, 2):
+                numba.set_num_threads(th)
+                t0 = time.perf_counter()
+                for _ in range(10):
+                    _triad(a, b, c, 0.5)
+                gbs[th].append(3 * 8 * n * 10 / (time.perf_counter() - t0) / 1e9)
+        tri[name] = {"MB": 3 * 8 * n / 1e6, "GBs_1": spread(gbs[1]), "GBs_2": spread(gbs[2]),
+                     "ratio": spread([y / x for x, y in zip(gbs[1], gbs[2])]),
+                     "best_ratio": max(gbs[2]) / max(gbs[1])}
+    out["triad"] = tri
+    out["layer"] = numba.threading_layer()
+    rng = np.random.default_rng(1)
+    eta_c = 1.0 + 49.0 * rng.random((L, L))  # the dense contrast eta_p/eta_s = 50
+    eta_n = 1.0 + 49.0 * rng.random((L, L))
+    alpha, n2 = 1.0 / 64.0, 2 * L * L  # rho/dt at the dense dt
+    b = rng.standard_normal(n2)
+    prec = SpectralPreconditioner(L, precision="single")
+    prec.set(alpha, 7.0)
+    work = np.empty((5, n2))
+
+    def solve():
+        x = np.zeros(n2)
+        t0 = time.perf_counter()
+        pcg_spectral_flexible(eta_c, eta_n, alpha, b, x, 1e-30, 21, prec, work)
+        return 1e3 * (time.perf_counter() - t0)
+
+    ms = {1: [], 2: []}
+    for th in (1, 2):
+        numba.set_num_threads(th)
+        solve()
+    for _ in range(3 * repeats):
+        for th in (1, 2):
+            numba.set_num_threads(th)
+            ms[th].append(solve())
+    out["cg"] = {"iterations": 21, "MB_vectors": 6 * 8 * n2 / 1e6,
+                 "ms_1": spread(ms[1]), "ms_2": spread(ms[2]),
+                 "ratio": spread([x / y for x, y in zip(ms[1], ms[2])]),
+                 "best_ratio": min(ms[1]) / min(ms[2]),
+                 "spread_1": max(ms[1]) / min(ms[1])}
+    return out
+
+
+def fig8(Ls, repeats):
+    rows = []
+    for L in Ls:
+        cmd = [sys.executable, __file__, "--ceiling-worker", str(L), "--repeats", str(repeats)]
+        p = subprocess.run(cmd, capture_output=True, text=True)
+        if p.returncode != 0:
+            rows.append({"L": L, "error": (p.stderr.strip().splitlines() or ["?"])[-1]})
+            print(f"  fig 8 L = {L}: failed: {rows[-1]['error']}", flush=True)
+            continue
+        x = json.loads(p.stdout.strip().splitlines()[-1])
+        rows.append(x)
+        t, c = x["triad"], x["cg"]
+        print(f"  fig 8 L = {L}: triad 2/1 threads cache {fmt(t['cache']['ratio'])}, memory "
+              f"{fmt(t['memory']['ratio'])}; CG 1 thread {fmt(c['ms_1'])} ms, 2 threads "
+              f"{fmt(c['ms_2'])} ms, speedup {fmt(c['ratio'])}, best/best "
+              f"{c['best_ratio']:.2f}, 1-thread max/min {c['spread_1']:.2f}", flush=True)
+    return rows
+
+
 # -- report ------------------------------------------------------------------------
 def print_report(R):
     if "fig1" in R:
@@ -734,6 +832,21 @@ def print_report(R):
             print(f"| {x['method']} | {x['L']} | {x['N']} | {x['dt']:g} | "
                   f"{fmt(x['ms']['force'])} | {fmt(q['velocity-free'])} | "
                   f"{fmt(q['velocity-fixed'])} |")
+    if "fig8" in R:
+        print("\n8. The ceiling for two threads: triad bandwidth (GB/s) and the viscous CG "
+              "alone (21 iterations), 1 and 2 threads interleaved")
+        print("| L | triad cache 1T | 2T/1T | triad memory 1T | 2T/1T | CG 1T ms | CG 2T ms "
+              "| speedup | best/best | 1T max/min |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
+        for x in R["fig8"]:
+            if "error" in x:
+                print(f"| {x['L']} | failed: {x['error']} |")
+                continue
+            t, c = x["triad"], x["cg"]
+            print(f"| {x['L']} | {fmt(t['cache']['GBs_1'])} | {fmt(t['cache']['ratio'])} | "
+                  f"{fmt(t['memory']['GBs_1'])} | {fmt(t['memory']['ratio'])} | "
+                  f"{fmt(c['ms_1'])} | {fmt(c['ms_2'])} | {fmt(c['ratio'])} | "
+                  f"{c['best_ratio']:.2f} | {c['spread_1']:.2f} |")
     if "fig4" in R:
         print("\n4. Peak RSS of an FPD run (fresh process, Phi = 0.6)")
         for x in R["fig4"]:
@@ -745,7 +858,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="shorter runs, fewer repeats")
     ap.add_argument("--json", default="bench.json", help="results file (default bench.json)")
-    ap.add_argument("--only", default="1,2,3,4,5,6,7", help="figures to run, e.g. 1,3")
+    ap.add_argument("--only", default="1,2,3,4,5,6,7,8", help="figures to run, e.g. 1,3")
     ap.add_argument("--repeats", type=int, default=None, help="repeats per figure (3 / 5)")
     ap.add_argument("--t-answer", type=float, default=None,
                     help="simulated time of figure 1 (quick 20, full 600)")
@@ -756,6 +869,7 @@ def main(argv=None):
     ap.add_argument("--memory-worker", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--phi", type=float, default=0.6, help=argparse.SUPPRESS)
     ap.add_argument("--threads-worker", type=int, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--ceiling-worker", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--fig5-L", type=int, nargs="+", default=None,
                     help="figure 5's box sizes (default 64 128 256 512; quick: to 256)")
     ap.add_argument("--layers", nargs="+", default=None, choices=[n for n, _ in LAYERS],
@@ -768,6 +882,10 @@ def main(argv=None):
         with single_threaded_blas():
             print(json.dumps(threads_worker(a.threads_worker, a.phi, a.steps,
                                             a.repeats or 3), default=float))
+        return None
+    if a.ceiling_worker is not None:
+        with single_threaded_blas():
+            print(json.dumps(ceiling_worker(a.ceiling_worker, a.repeats or 5), default=float))
         return None
     only = {int(x) for x in a.only.split(",")}
     from fpd_fv import threads
@@ -808,6 +926,8 @@ def main(argv=None):
         with single_threaded_blas():
             R["fig7"] = fig7([64, 128] if a.quick else [64, 128, 256], reps,
                              10 if a.quick else 30)
+    if 8 in only:
+        R["fig8"] = fig8(a.fig5_L or [512, 1024], reps)
     if 5 in only:
         Ls = a.fig5_L or [64, 128, 256] + ([] if a.quick else [512])
         R["fig5"] = fig5(Ls, 0.6, 5 if a.quick else 10, reps, a.layers)
