@@ -67,7 +67,7 @@ from .files import write_json_atomic
 
 __all__ = ["TABLE_PATH", "HASIMOTO_LAMBDA", "SA_C2", "SA_C3", "CALIBRATION_F",
            "hasimoto_drag", "fit_hydrodynamic_radius", "inertial_drag", "fit_inertial_law",
-           "INERTIAL_MIN_SIZES", "load_table", "merge", "save_table",
+           "INERTIAL_MIN_SIZES", "BELOW_COMPUTED", "load_table", "merge", "save_table",
            "friction", "stokes_drag", "load_stokes_table", "STOKES_TABLE_PATH",
            "case_friction", "DragTable"]
 
@@ -85,6 +85,13 @@ CALIBRATION_F = 0.5
 
 #: computed sizes needed to fit the inertial law (a_h and beta); fewer: Stokes law
 INERTIAL_MIN_SIZES = 3
+
+#: what an extrapolated value's source line says when its box is smaller than every
+#: computed size: there the area fraction pi a_h^2/L^2 of the hydrodynamic disk leaves
+#: the dilute-array expansion's range (at L = 32 it is 0.34, and the law gives 89.4
+#: for radius 8.96 where a lone-probe run measures 117.1); the quality flag
+#: ``extrapolated_friction`` is raised whatever the fit residual
+BELOW_COMPUTED = "below the smallest computed size"
 
 _MATCH = 1e-9  # relative tolerance on radius and fluid parameters
 
@@ -294,7 +301,14 @@ def friction(L, radius, xi=1.0, table=None, *, eta_p=50.0, eta_s=1.0, rho=1.0):
                 f"with fewer than {INERTIAL_MIN_SIZES} sizes")
     zeta = float(law(float(L)) * om2 / om)
     worst = max(abs(law(x) / c - 1.0) for x, c in zip(Ls, C_hyd))
-    return zeta, f"extrapolated ({what}; largest fit residual {100 * worst:.2g}%)"
+    return zeta, (f"extrapolated ({what}; largest fit residual {100 * worst:.2g}%"
+                  f"{_below(L, Ls)})")
+
+
+def _below(L, Ls):
+    """The source line's note for a box smaller than every computed size ('' else)."""
+    return (f"; {BELOW_COMPUTED} L = {int(min(Ls))}, where the dilute-array law does "
+            f"not hold" if float(L) < min(Ls) else "")
 
 
 def load_stokes_table(path=None):
@@ -344,7 +358,8 @@ def stokes_drag(L, radius, xi=1.0, table=None, *, eta_p=50.0, eta_s=1.0, rho=1.0
         fit = ", ".join(str(int(x)) for x in Ls)
         return (float(hasimoto_drag(float(L), a_h, eta_s) * om2 / om),
                 f"extrapolated (Stokes law fitted to the F -> 0 values at L = {fit}; "
-                f"a_h = {a_h:.4f}; largest fit residual {100 * worst:.2g}%)")
+                f"a_h = {a_h:.4f}; largest fit residual {100 * worst:.2g}%"
+                f"{_below(L, Ls)})")
     C1, how = friction(L, radius, xi, table, eta_p=eta_p, eta_s=eta_s, rho=rho)
     table = _table_dict(table)
     cal = sorted((e for e in table.get("entries", [])

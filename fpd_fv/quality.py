@@ -30,7 +30,9 @@
 ``extrapolated_friction``
     the single-particle drag C_D^(1) (the RD friction, or the C_D/C_D^(1) reference)
     came from the Hasimoto-Sangani-Acrivos extrapolation with a fit residual above
-    :data:`MAX_FIT_RESIDUAL` percent, not from a computed table entry.
+    :data:`MAX_FIT_RESIDUAL` percent, or for a box smaller than every computed size
+    (whatever the residual: the dilute-array law fails there), not from a computed
+    table entry.
 
 The run loop stores them in summary.json (``quality_flags``) and the command line
 prints them as warnings at the end of the run.  Imports nothing of the package but
@@ -56,6 +58,10 @@ def _few_packings(method):
     spec = find_spec(method)
     return None if spec is None else spec.few_packings
 
+
+#: the phrase of :data:`fpd_fv.friction.BELOW_COMPUTED` (not imported: this module
+#: imports nothing heavy; a test checks the two agree)
+_BELOW = "below the smallest computed size"
 
 _RESIDUAL = re.compile(r"residual\s+([0-9.eE+-]+)\s*%")
 
@@ -125,12 +131,13 @@ def quality_flags(summary: dict) -> dict:
             continue
         m = _RESIDUAL.search(src)
         res = _num(m.group(1)) if m else None
-        if res is None or res > MAX_FIT_RESIDUAL:
+        if res is None or res > MAX_FIT_RESIDUAL or _BELOW in src:
             flags.setdefault("extrapolated_friction", []).append(
                 f"{what} {src}")
     if "extrapolated_friction" in flags:
         flags["extrapolated_friction"] = ("single-particle drag taken from an "
-                                          "extrapolation with a large fit residual: "
+                                          "extrapolation with a large fit residual or "
+                                          "below the computed sizes: "
                                           + "; ".join(flags["extrapolated_friction"])
                                           + " (run `fpd_fv calibrate` at this L)")
     return flags

@@ -191,3 +191,24 @@ def test_stokes_limit_without_entries_falls_back_to_the_inertial_ratio():
                        if e["L"] == 64 and e["species"] == "A"]}
     v, src = stokes_drag(64, 8.96, table=one, stokes_table={"entries": []})
     assert src.startswith("the F = 0.5 value") and v == friction(64, 8.96, table=one)[0]
+
+
+def test_a_box_below_the_computed_sizes_is_flagged_whatever_the_residual():
+    """Below the smallest computed size the dilute-array law fails (at L = 32 the
+    hydrodynamic disk covers 0.34 of the box): the lone probe's own FPD run measures
+    117.1 there (tests/test_oscillatory.py) where the table's law gives about 89.
+    The source line says so and the quality flag fires although the fit residual is
+    small; above the computed sizes (L = 1024) neither happens."""
+    from fpd_fv import quality
+
+    assert quality._BELOW == fr.BELOW_COMPUTED
+    for lookup in (fr.friction, fr.stokes_drag):
+        zeta, src = lookup(32, 8.96)
+        assert src.startswith("extrapolated") and fr.BELOW_COMPUTED + " L = 64" in src
+        assert zeta < 100.0  # the law's value, 0.76 of the lone probe's measured 117.1
+        run = {"stuck": False, "steady_drift": 0.02, "probe_travel": 2.5, "N": 40}
+        flags = quality.quality_flags(dict(run, C_D1_source=src))
+        assert "extrapolated_friction" in flags and "below" in flags["extrapolated_friction"]
+        _, src = lookup(1024, 8.96)
+        assert fr.BELOW_COMPUTED not in src
+        assert quality.quality_flags(dict(run, C_D1_source=src)) == {}
