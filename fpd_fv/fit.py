@@ -10,7 +10,10 @@ propagated statistical error of the ratio r (``C_D_ratio_err``), so a point weig
 by its relative error and the steep end does not swamp the rest.  Two variants:
 
 - ``free``: (Phi_J, alpha) per method (per group);
-- ``shared``: one Phi_J for all groups, one alpha per group.
+- ``shared``: one Phi_J for all groups, one alpha per group;
+- ``fixed`` (``--phi-j``): Phi_J given (a published value), alpha per group alone, a
+  linear weighted fit in x = -ln(1 - Phi/Phi_J); points at or above the given Phi_J
+  cannot be fitted and are counted (``above_phi_J``).
 
 Phi_J is bounded to (max Phi, 1); ``phi_J_at_bound`` flags a fit that ran into 1
 (the data do not show the divergence: too few dense points, or unconverged ones).
@@ -43,7 +46,7 @@ import numpy as np
 
 from .errors import EXIT_FAILED, EXIT_OK, EXIT_USAGE, error
 
-__all__ = ["divergence_law", "GroupFit", "SharedFit", "fit_free", "fit_shared",
+__all__ = ["divergence_law", "GroupFit", "SharedFit", "fit_free", "fit_shared", "fit_fixed",
            "points_from_rows", "fit_rows", "fit_main", "yield_bracket", "MODEL"]
 
 MODEL = "C_D/C_D1 = ((phi_J - phi)/phi_J)^(-alpha)"
@@ -73,6 +76,8 @@ class GroupFit:
     phi_J_err_scaled: float = math.nan
     alpha_err_scaled: float = math.nan
     phi_J_at_bound: bool = False
+    #: points left out because they lie at or above a given (fixed) Phi_J
+    above_phi_J: int = 0
 
     def as_dict(self):
         return asdict(self)
@@ -145,6 +150,31 @@ def fit_free(phi, r, r_err, group="") -> GroupFit:
     return GroupFit(group, float(x[0]), float(err[0]), float(x[1]), float(err[1]), chi2,
                     dof, len(p), float(p.min()), float(p.max()), corr,
                     float(err[0] * scale), float(err[1] * scale), bool(x[0] > hi - 1e-6))
+
+
+def fit_fixed(phi, r, r_err, phi_J, group="") -> GroupFit:
+    """Weighted fit of alpha alone with Phi_J given: y = alpha x, x = -ln(1 - Phi/Phi_J),
+    solved in closed form (``phi_J_err`` is 0: not fitted).  Points at or above phi_J
+    are left out and counted in ``above_phi_J``."""
+    if not (math.isfinite(phi_J) and 0.0 < phi_J < 1.0):
+        raise ValueError(f"phi_J must be an area fraction in (0, 1), got {phi_J!r}")
+    p, y, s = _prep(phi, r, r_err)
+    keep = p < phi_J
+    above = int(np.sum(~keep))
+    p, y, s = p[keep], y[keep], s[keep]
+    if len(p) < 1:
+        raise ValueError(f"{group or 'group'}: no usable point below phi_J = {phi_J:g}")
+    x = -np.log1p(-p / phi_J)
+    w = 1.0 / s ** 2
+    sxx = float(np.sum(w * x * x))
+    alpha = float(np.sum(w * x * y)) / sxx
+    err = 1.0 / math.sqrt(sxx)
+    chi2 = float(np.sum(w * (y - alpha * x) ** 2))
+    dof = len(p) - 1
+    scale = math.sqrt(max(1.0, chi2 / dof)) if dof > 0 else math.nan
+    return GroupFit(group, float(phi_J), 0.0, alpha, err, chi2, dof, len(p),
+                    float(p.min()), float(p.max()), math.nan, 0.0, err * scale, False,
+                    above)
 
 
 def fit_shared(groups: Mapping[str, tuple]) -> SharedFit:
@@ -336,10 +366,11 @@ def _same_text(a, b):
 
 
 def fit_rows(rows, by=("method",), where=None, phi_min=0.0, mode="both",
-             phi_max=math.inf) -> dict:
+             phi_max=math.inf, phi_J=None) -> dict:
     """Both fits (``mode`` "free", "shared" or "both") of the grouped rows; returns a
     JSON-ready dict with the model, the selection, the free fits per group and the
-    shared fit, and a "skipped" note for each group that could not be fitted."""
+    shared fit, and a "skipped" note for each group that could not be fitted.  With
+    ``phi_J`` given, also the fit of alpha alone at that Phi_J per group ("fixed")."""
     rows = combine_seeds(rows)
     flagged = points_from_rows(rows, by, where, phi_min, phi_max, with_flags=True)
     groups = {g: v[:3] for g, v in flagged.items()}
@@ -350,8 +381,16 @@ def fit_rows(rows, by=("method",), where=None, phi_min=0.0, mode="both",
            "not_converged": {g: int(np.sum(~v[3])) for g, v in flagged.items()},
            "selection": {"by": list(by), "where": dict(where or {}),
                          "phi_min": phi_min,
-                         "phi_max": None if phi_max == math.inf else phi_max},
+                         "phi_max": None if phi_max == math.inf else phi_max,
+                         "phi_J_fixed": phi_J},
            "free": {}, "skipped": {}}
+    if phi_J is not None:
+        out["fixed"] = {}
+        for g, v in groups.items():
+            try:
+                out["fixed"][g] = fit_fixed(*v, phi_J, group=g).as_dict()
+            except ValueError as exc:
+                out["skipped"][f"{g} (fixed)"] = str(exc)
     if mode in ("free", "both"):
         for g, v in groups.items():
             try:
@@ -386,6 +425,12 @@ def format_fit(res: dict) -> str:
                          f"{sh['phi_J_err_scaled']:.2g}{flag} | {sh['alpha'][g]:.3f} ± "
                          f"{sh['alpha_err_scaled'][g]:.2g} | {sh['chi2']:.3g}/{sh['dof']} "
                          f"| {sh['n'][g]} | {nc.get(g, 0)} | |")
+    for g, f in res.get("fixed", {}).items():
+        above = f" ({f['above_phi_J']} above Φ_J left out)" if f.get("above_phi_J") else ""
+        lines.append(f"| {g} | Φ_J fixed | {f['phi_J']:.4f} (given) | "
+                     f"{f['alpha']:.3f} ± {f['alpha_err_scaled']:.2g} | "
+                     f"{f['chi2']:.3g}/{f['dof']} | {f['n']}{above} | {nc.get(g, 0)} | "
+                     f"{f['phi_min']:.3f}–{f['phi_max']:.3f} |")
     for g, why in res.get("skipped", {}).items():
         lines.append(f"| {g} | not fitted: {why} | | | | | | |")
     lines += ["", "Errors: statistical, scaled by sqrt(χ²/dof) where that exceeds 1.  "
@@ -413,7 +458,7 @@ def _read_rows(path: Path) -> list[dict]:
 def fit_main(argv: list[str]) -> int:
     """``fpd_fv fit SWEEP_DIR|sweep.csv|drag_vs_phi.csv [--by KEY ...] [--where KEY=VALUE ...]
     [--phi-min [METHOD=]PHI ...] [--phi-max [METHOD=]PHI ...]
-    [--mode free|shared|both] [--out PATH]``."""
+    [--mode free|shared|both] [--phi-j PHI_J] [--out PATH]``."""
     from .files import write_json_atomic
 
     ap = argparse.ArgumentParser(
@@ -435,6 +480,9 @@ def fit_main(argv: list[str]) -> int:
     ap.add_argument("--mode", choices=("free", "shared", "both"), default="both",
                     help="free: Phi_J and alpha fitted per group; shared: one Phi_J for "
                          "all groups, alpha per group; both: the two fits (default both)")
+    ap.add_argument("--phi-j", type=float, default=None, metavar="PHI_J",
+                    help="also fit alpha alone per group with Phi_J fixed to PHI_J "
+                         "(a published value, e.g. 0.73)")
     ap.add_argument("--out", type=Path, default=None,
                     help="result file (default SWEEP_DIR/fit.json)")
     args = ap.parse_args(argv)
@@ -453,6 +501,9 @@ def fit_main(argv: list[str]) -> int:
     if not all(math.isfinite(v) and 0.0 <= v <= 1.0 for v in (*pm.values(), *px.values())):
         error("--phi-min, --phi-max: PHI must be a finite area fraction in [0, 1]")
         return EXIT_USAGE
+    if args.phi_j is not None and not (math.isfinite(args.phi_j) and 0.0 < args.phi_j < 1.0):
+        error(f"--phi-j {args.phi_j:g}: Phi_J must be an area fraction in (0, 1)")
+        return EXIT_USAGE
     if args.out is not None and not args.out.parent.is_dir():
         error(f"--out {args.out}: the folder {args.out.parent} does not exist")
         return EXIT_USAGE
@@ -464,7 +515,8 @@ def fit_main(argv: list[str]) -> int:
     except Exception as exc:  # noqa: BLE001 - SweepError, a bad CSV
         error(" ".join(str(exc).split()) or type(exc).__name__)
         return EXIT_USAGE
-    res = fit_rows(rows, args.by, where, pm or 0.0, args.mode, phi_max=px or math.inf)
+    res = fit_rows(rows, args.by, where, pm or 0.0, args.mode, phi_max=px or math.inf,
+                   phi_J=args.phi_j)
     base = src if src.is_dir() else src.parent
     out = args.out or base / "fit.json"
     write_json_atomic(out, res)

@@ -10,8 +10,8 @@ import sys
 import numpy as np
 import pytest
 
-from fpd_fv.fit import (divergence_law, fit_free, fit_rows, fit_shared, format_fit,
-                        points_from_rows)
+from fpd_fv.fit import (divergence_law, fit_fixed, fit_free, fit_rows, fit_shared,
+                        format_fit, points_from_rows)
 
 PHI = np.array([0.3, 0.4, 0.5, 0.55, 0.6, 0.63, 0.65, 0.67])
 
@@ -65,6 +65,27 @@ def test_shared_phi_J():
     assert sh.dof == 2 * len(PHI) - 3
     # a shared fit is at least as constrained on phi_J as either free fit
     assert sh.phi_J_err <= fit_free(*a).phi_J_err * 1.0001
+
+
+def test_fixed_phi_J_recovers_alpha_and_tells_a_wrong_phi_J():
+    """With Phi_J given, alpha alone: exact data at the true Phi_J give alpha exactly
+    and chi2 = 0; a wrong Phi_J gives a worse chi2; noisy data give alpha within its
+    error over seeds (pulls of unit width); points at or above Phi_J are counted."""
+    phi, r, _ = synthetic(0.73, 2.0, 0.0, 0)
+    f = fit_fixed(phi, r, 0.02 * r, 0.73)
+    assert f.alpha == pytest.approx(2.0, rel=1e-12) and f.chi2 < 1e-20
+    assert f.phi_J == 0.73 and f.phi_J_err == 0.0 and f.dof == len(PHI) - 1
+    wrong = fit_fixed(phi, r, 0.02 * r, 0.76)
+    assert wrong.chi2 > 100 and wrong.alpha != pytest.approx(2.0, rel=0.05)
+    pulls = [(fit_fixed(*synthetic(0.73, 2.0, 0.03, k), 0.73).alpha - 2.0)
+             / fit_fixed(*synthetic(0.73, 2.0, 0.03, k), 0.73).alpha_err for k in range(40)]
+    assert abs(np.mean(pulls)) < 0.5 and 0.6 < np.std(pulls) < 1.5
+    g = fit_fixed(phi, r, 0.02 * r, 0.66)  # 0.67 lies above: left out and counted
+    assert g.above_phi_J == 1 and g.n == len(PHI) - 1 and g.phi_max < 0.66
+    with pytest.raises(ValueError, match="no usable point"):
+        fit_fixed(phi, r, 0.02 * r, 0.2)
+    with pytest.raises(ValueError, match="area fraction"):
+        fit_fixed(phi, r, 0.02 * r, 1.2)
 
 
 def rows_for(method, phi, r, e, **extra):
@@ -125,6 +146,19 @@ def test_fit_command_on_a_csv(tmp_path):
     assert res["free"]["rd"]["alpha"] == pytest.approx(1.0, abs=0.1)
     assert (tmp_path / "fit.md").read_text().startswith("Model:")
     assert "| fpd | free |" in out.stdout
+    # a published Phi_J: alpha alone per method, beside the free fits
+    out = subprocess.run([sys.executable, "-m", "fpd_fv", "fit", str(path), "--phi-j",
+                          "0.72"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    res = json.loads((tmp_path / "fit.json").read_text())
+    assert res["selection"]["phi_J_fixed"] == 0.72
+    assert res["fixed"]["fpd"]["alpha"] == pytest.approx(2.5, abs=0.05)
+    assert "| fpd | Φ_J fixed | 0.7200 (given) |" in out.stdout
+    # rd's points reach 0.67 < 0.7 but its data follow Phi_J = 0.70: worse chi2
+    assert res["fixed"]["rd"]["chi2"] > res["free"]["rd"]["chi2"]
+    bad = subprocess.run([sys.executable, "-m", "fpd_fv", "fit", str(path), "--phi-j",
+                          "1.5"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--phi-j" in bad.stderr
 
 
 def test_stuck_points_are_never_fitted_and_unconverged_ones_are_flagged():
