@@ -131,6 +131,74 @@ def crossover(rows):
     return None
 
 
+def seed_mean(sel, key):
+    """Mean over seeds of ``key`` and its error: the seed-to-seed standard error with
+    two or more seeds, else the run's own error (``key + "_err"``)."""
+    v = np.array([r[key] for r in sel], float)
+    if len(v) >= 2:
+        return float(v.mean()), float(v.std(ddof=1) / np.sqrt(len(v)))
+    e = sel[0].get(key + "_err")
+    return float(v[0]), float(e) if e is not None else 0.0
+
+
+def plot(rows, phis, quick=False):
+    """C'(omega) above and C''(omega) below (signed: C'' < 0 is elastic), one column per
+    area fraction; a curve per method, box and amplitude, seed means with their
+    seed-to-seed errors; the lone FPD probe's C*^(1)(omega) of each box as a thin black
+    line (the drag without hosts)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, len(phis), figsize=(4.2 * len(phis) + 1.6, 6.0),
+                             squeeze=False, sharex=True)
+    color = {"fpd": "C0", "rd": "C3"}
+    Ls = sorted({r["L"] for r in rows})
+    marker = {L: m for L, m in zip(Ls, "os^")}
+    F1s = sorted({r["F1"] for r in rows})
+    curves = sorted({(r["method"], r["L"], r["F1"]) for r in rows})
+    for col, phi in enumerate(phis):
+        top, bot = axes[0, col], axes[1, col]
+        for m, L, F1 in curves:
+            sel = [r for r in rows if (r["method"], r["L"], r["F1"]) == (m, L, F1)
+                   and r["phi_requested"] == phi and r["C_D_real"] is not None]
+            ws = sorted({r["omega"] for r in sel})
+            if not ws:
+                continue
+            pts = [[r for r in sel if r["omega"] == w] for w in ws]
+            cp = np.array([seed_mean(p, "C_D_real") for p in pts])
+            cpp = np.array([seed_mean(p, "C_D_imag") for p in pts])
+            nseed = max(len(p) for p in pts)
+            kw = dict(color=color[m], marker=marker[L], ms=4, capsize=2, lw=1,
+                      ls="-" if F1 == max(F1s) else "--",
+                      mfc=color[m] if F1 == max(F1s) else "none")
+            lab = f"{m.upper()} L={L} F1={F1:g}" + (f" ({nseed} seeds)" if nseed > 1 else "")
+            top.errorbar(ws, cp[:, 0], cp[:, 1], label=lab, **kw)
+            bot.errorbar(ws, cpp[:, 0], cpp[:, 1], **kw)
+        for L in Ls:  # the lone probe, drawn once per box
+            lone = sorted({(r["omega"], r["C1_real"], r["C1_imag"]) for r in rows
+                           if r["method"] == "fpd" and r["L"] == L
+                           and r.get("C1_real") is not None})
+            if lone:
+                w, c1, c2 = zip(*lone)
+                top.plot(w, c1, "k-", lw=0.8, marker=marker[L], ms=2.5,
+                         label=f"lone FPD probe L={L}")
+                bot.plot(w, c2, "k-", lw=0.8, marker=marker[L], ms=2.5)
+        top.set_yscale("log")
+        bot.set_yscale("symlog", linthresh=1.0)
+        bot.axhline(0.0, color="0.6", lw=0.6)
+        for ax in (top, bot):
+            ax.set_xscale("log")
+        bot.set_xlabel(r"$\omega\ [\tau^{-1}]$")
+        top.set_title(rf"$\Phi$ = {phi}" + (" (quick)" if quick else ""), fontsize=9)
+    axes[0, 0].set_ylabel(r"$C'$ (in phase, dissipative)")
+    axes[1, 0].set_ylabel(r"$C''$ ($<0$: elastic)")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="center right", fontsize=6.5, frameon=False)
+    fig.tight_layout(rect=(0, 0, 1 - 1.6 / (4.2 * len(phis) + 1.6), 1))
+    return fig
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     study_arguments(ap, f"results/{NAME}", sizes=True, phis=True)
@@ -221,40 +289,7 @@ def main(argv=None):
         wc = crossover(sel)
         print(f"{'':>6} crossover of C'': {'none in range' if wc is None else f'{wc:.3g}'}")
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(phis), figsize=(4.2 * len(phis), 3.6), squeeze=False)
-    color = {"fpd": "C0", "rd": "C3"}
-    marker = {L: m for L, m in zip(sorted(set(Ls)), "os^")}
-    for ax, phi in zip(axes[0], phis):
-        for g in groups:
-            if g[2] != phi:
-                continue
-            sel = sorted((r for r in rows if group(r) == g and r["C_D_real"] is not None),
-                         key=lambda r: r["omega"])
-            if not sel:
-                continue
-            w = np.array([r["omega"] for r in sel])
-            ls = "-" if g[3] == max(F1s) else "--"
-            lab = f"{g[0].upper()} L={g[1]} F1={g[3]:g}" + (f" s{g[4]}" if args.seeds > 1
-                                                              else "")
-            ax.plot(w, [r["C_D_real"] for r in sel], marker[g[1]] + ls, color=color[g[0]],
-                    ms=4, label=f"C' {lab}")
-            ax.plot(w, [abs(r["C_D_imag"]) for r in sel], marker[g[1]] + ls,
-                    color=color[g[0]], ms=4, mfc="none", alpha=0.6)
-            neg = [r for r in sel if r["C_D_imag"] < 0]
-            if neg:  # elastic: C'' < 0, marked
-                ax.plot([r["omega"] for r in neg], [-r["C_D_imag"] for r in neg], "x",
-                        color=color[g[0]], ms=7)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel(r"$\omega\ [\tau^{-1}]$")
-        ax.set_ylabel(r"$C'$ (filled), $|C''|$ (open; x: $C''<0$)")
-        ax.set_title(rf"$\Phi$ = {phi}" + (" (quick)" if quick else ""), fontsize=9)
-        ax.legend(fontsize=6)
-    fig.tight_layout()
+    fig = plot(rows, phis, quick)
     fig.savefig(out / f"{NAME}.png", dpi=150)
     if args.docs:
         args.docs.mkdir(parents=True, exist_ok=True)

@@ -340,6 +340,10 @@ def test_the_frequency_sweep_script_sizes_its_runs_for_whole_periods(tmp_path):
     rows = [{"omega": w, "C_D_imag": c} for w, c in ((1e-3, -4.0), (1e-2, -1.0), (1e-1, 2.0))]
     assert osc.crossover(rows) == pytest.approx(10 ** (-2 + 1 / 3))
     assert osc.crossover(rows[:2]) is None
+    # the figure's seed means: seed-to-seed error with two or more seeds, else the run's
+    two = [{"C_D_real": 10.0, "C_D_real_err": 0.1}, {"C_D_real": 14.0, "C_D_real_err": 0.1}]
+    assert osc.seed_mean(two, "C_D_real") == pytest.approx((12.0, 2.0))
+    assert osc.seed_mean(two[:1], "C_D_real") == (10.0, 0.1)
 
 
 def test_analyze_gives_the_complex_drag_of_the_run(tmp_path):
