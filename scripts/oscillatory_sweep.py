@@ -119,6 +119,20 @@ def merge_csv(path, rows):
         w.writerows({k: r.get(k, "") for k in COLUMNS} for r in merged)
 
 
+def read_csv(path):
+    """The rows of a table written by :func:`merge_csv`, numbers as floats (L and seed
+    as int), empty cells as None."""
+    def num(k, v):
+        if k == "method":
+            return v
+        if v == "":
+            return None
+        return int(float(v)) if k in ("L", "seed", "N", "steps") else float(v)
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        return [{k: num(k, v) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
 def crossover(rows):
     """omega where C'' changes sign between neighbouring omegas (log-interpolated), or
     None."""
@@ -289,7 +303,9 @@ def main(argv=None):
         wc = crossover(sel)
         print(f"{'':>6} crossover of C'': {'none in range' if wc is None else f'{wc:.3g}'}")
 
-    fig = plot(rows, phis, quick)
+    # the figure: every seed of the merged table (a run of seeds 2-3 draws 1-3)
+    shown = read_csv(targets[-1]) if args.data is not None else rows
+    fig = plot(shown, phis, quick)
     fig.savefig(out / f"{NAME}.png", dpi=150)
     if args.docs:
         args.docs.mkdir(parents=True, exist_ok=True)

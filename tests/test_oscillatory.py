@@ -344,6 +344,14 @@ def test_the_frequency_sweep_script_sizes_its_runs_for_whole_periods(tmp_path):
     two = [{"C_D_real": 10.0, "C_D_real_err": 0.1}, {"C_D_real": 14.0, "C_D_real_err": 0.1}]
     assert osc.seed_mean(two, "C_D_real") == pytest.approx((12.0, 2.0))
     assert osc.seed_mean(two[:1], "C_D_real") == (10.0, 0.1)
+    # the table the figure is drawn from reads back as written
+    row = {k: None for k in osc.COLUMNS}
+    row.update(method="fpd", L=64, phi=0.65, phi_requested=0.65, F1=0.02, omega=1e-4,
+               seed=2, C_D_real=452.0, C_D_imag=-716.0)
+    osc.merge_csv(tmp_path / "t.csv", [row])
+    back = osc.read_csv(tmp_path / "t.csv")
+    assert back[0]["L"] == 64 and back[0]["seed"] == 2 and back[0]["C_D_imag"] == -716.0
+    assert back[0]["C1_real"] is None and back[0]["method"] == "fpd"
 
 
 def test_analyze_gives_the_complex_drag_of_the_run(tmp_path):
