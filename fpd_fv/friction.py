@@ -64,6 +64,7 @@ import json
 from pathlib import Path
 
 from .files import write_json_atomic
+from .quality import BELOW_COMPUTED
 
 __all__ = ["TABLE_PATH", "HASIMOTO_LAMBDA", "SA_C2", "SA_C3", "CALIBRATION_F",
            "hasimoto_drag", "fit_hydrodynamic_radius", "inertial_drag", "fit_inertial_law",
@@ -86,12 +87,11 @@ CALIBRATION_F = 0.5
 #: computed sizes needed to fit the inertial law (a_h and beta); fewer: Stokes law
 INERTIAL_MIN_SIZES = 3
 
-#: what an extrapolated value's source line says when its box is smaller than every
-#: computed size: there the area fraction pi a_h^2/L^2 of the hydrodynamic disk leaves
-#: the dilute-array expansion's range (at L = 32 it is 0.34, and the law gives 89.4
-#: for radius 8.96 where a lone-probe run measures 117.1); the quality flag
-#: ``extrapolated_friction`` is raised whatever the fit residual
-BELOW_COMPUTED = "below the smallest computed size"
+#: BELOW_COMPUTED (from :mod:`fpd_fv.quality`, whose flag reads it): what an
+#: extrapolated value's source line says when its box is smaller than every computed
+#: size, where the area fraction pi a_h^2/L^2 of the hydrodynamic disk leaves the
+#: dilute-array expansion's range (at L = 32 it is 0.34, and the law gives 89.4 for
+#: radius 8.96 where a lone-probe run measures 117.1)
 
 _MATCH = 1e-9  # relative tolerance on radius and fluid parameters
 

@@ -43,7 +43,8 @@ from __future__ import annotations
 import math
 import re
 
-__all__ = ["quality_flags", "MAX_DRIFT", "MIN_TRAVEL_L", "MAX_FIT_RESIDUAL", "SEEDS"]
+__all__ = ["quality_flags", "MAX_DRIFT", "MIN_TRAVEL_L", "MAX_FIT_RESIDUAL", "SEEDS",
+           "BELOW_COMPUTED"]
 
 MAX_DRIFT = 0.1
 MIN_TRAVEL_L = 1.0
@@ -59,9 +60,10 @@ def _few_packings(method):
     return None if spec is None else spec.few_packings
 
 
-#: the phrase of :data:`fpd_fv.friction.BELOW_COMPUTED` (not imported: this module
-#: imports nothing heavy; a test checks the two agree)
-_BELOW = "below the smallest computed size"
+#: what a drag source line says when it was extrapolated to a box smaller than every
+#: computed size (:func:`fpd_fv.friction.friction` writes it): there the dilute-array
+#: law fails, and the flag ``extrapolated_friction`` is raised whatever the residual
+BELOW_COMPUTED = "below the smallest computed size"
 
 _RESIDUAL = re.compile(r"residual\s+([0-9.eE+-]+)\s*%")
 
@@ -131,7 +133,7 @@ def quality_flags(summary: dict) -> dict:
             continue
         m = _RESIDUAL.search(src)
         res = _num(m.group(1)) if m else None
-        if res is None or res > MAX_FIT_RESIDUAL or _BELOW in src:
+        if res is None or res > MAX_FIT_RESIDUAL or BELOW_COMPUTED in src:
             flags.setdefault("extrapolated_friction", []).append(
                 f"{what} {src}")
     if "extrapolated_friction" in flags:

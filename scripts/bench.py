@@ -672,13 +672,10 @@ def ceiling_worker(L, repeats):
     """In a fresh process: the triad's bandwidth (GB/s) with 1 and 2 threads at a
     cache-resident and a memory-streaming size, and the viscous CG solve alone at
     lattice L with 1 and 2 threads, interleaved."""
-    import numba
-
     from fpd_fv import threads
     from fpd_fv.viscous_spectral import SpectralPreconditioner, pcg_spectral_flexible
 
     threads.set_threads(2, lattice=L)  # as a run of this L sets it up
-    out = {"L": L, "wait_policy": threads.wait_policy(), "layer": None}
     tri = {}
     for name, n in (("cache", 2 * 256 * 256), ("memory", 8_000_000)):
         a, b, c = np.zeros(n), np.ones(n), np.ones(n)
@@ -696,8 +693,8 @@ def ceiling_worker(L, repeats):
         tri[name] = {"MB": 3 * 8 * n / 1e6, "GBs_1": spread(gbs[1]), "GBs_2": spread(gbs[2]),
                      "ratio": spread([y / x for x, y in zip(gbs[1], gbs[2])]),
                      "best_ratio": max(gbs[2]) / max(gbs[1])}
-    out["triad"] = tri
-    out["layer"] = numba.threading_layer()
+    out = {"L": L, "wait_policy": threads.wait_policy(), "layer": numba.threading_layer(),
+           "triad": tri}
     rng = np.random.default_rng(1)
     eta_c = 1.0 + 49.0 * rng.random((L, L))  # the dense contrast eta_p/eta_s = 50
     eta_n = 1.0 + 49.0 * rng.random((L, L))

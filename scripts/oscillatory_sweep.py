@@ -258,11 +258,9 @@ def main(argv=None):
     known = {}  # C*^(1) already in the tables: not solved again
     for path in (out / f"{NAME}.csv", args.data and args.data / f"{NAME}.csv"):
         if path and path.is_file():
-            with open(path, newline="", encoding="utf-8") as fh:
-                for r in csv.DictReader(fh):
-                    if r["C1_real"]:
-                        known[(int(float(r["L"])), float(r["omega"]))] = complex(
-                            float(r["C1_real"]), float(r["C1_imag"]))
+            for r in read_csv(path):
+                if r["C1_real"] is not None:
+                    known[(r["L"], r["omega"])] = complex(r["C1_real"], r["C1_imag"])
     if "fpd" in args.methods:
         for L in sorted({r["L"] for r in rows if r["method"] == "fpd"}):
             missing = [w for w in omegas if (L, w) not in known]

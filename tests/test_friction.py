@@ -201,7 +201,7 @@ def test_a_box_below_the_computed_sizes_is_flagged_whatever_the_residual():
     small; above the computed sizes (L = 1024) neither happens."""
     from fpd_fv import quality
 
-    assert quality._BELOW == fr.BELOW_COMPUTED
+    assert quality.BELOW_COMPUTED is fr.BELOW_COMPUTED  # one phrase, written and read
     for lookup in (fr.friction, fr.stokes_drag):
         zeta, src = lookup(32, 8.96)
         assert src.startswith("extrapolated") and fr.BELOW_COMPUTED + " L = 64" in src
