@@ -211,3 +211,23 @@ def test_a_case_is_hashable_and_pickles():
     assert a.rd.zeta_A == 3.0 and a.scheme == "implicit"
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         a.nope
+
+
+def test_a_cases_tables_are_read_only_and_replace_makes_the_variant():
+    import pickle
+
+    raw = {"method": "rd", "rd": {"zeta_A": 3.0}, "drive": {"F": 0.5}}
+    a = config.Case.from_dict(raw)
+    h = hash(a)
+    for table, key in ((a.options, "scheme"), (a.params, "rd"),
+                       (a.source_dict, "drive"), (a.source_dict["drive"], "F")):
+        with pytest.raises(TypeError, match="read-only.*case.replace"):
+            table[key] = 1.0
+        with pytest.raises(TypeError, match="read-only"):
+            del table[key]
+    raw["drive"]["F"] = 9.0  # the author's dict changes after the build: not the case
+    assert a.source_dict["drive"]["F"] == 0.5 and hash(a) == h
+    assert a.options == dict(a.options) and a.options["scheme"] == a.scheme == "implicit"
+    b = a.replace({"drive.F": 0.2, "rd.zeta_A": 4.0})
+    assert (b.drive.F, b.rd.zeta_A, a.drive.F, a.rd.zeta_A) == (0.2, 4.0, 0.5, 3.0)
+    assert hash(a) == h and pickle.loads(pickle.dumps(a.source_dict)) == a.source_dict

@@ -3,13 +3,12 @@ and :func:`_build`: a mapping checked key by key against the schema, the rules
 between keys, the defaults that depend on other keys."""
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterator, Mapping
 
 from ..errors import CaseError
 from .keys import _COMMON_SECTIONS, MAX_STEPS, MIN_TIME, method_keys, sections, top_keys
@@ -18,6 +17,65 @@ from .messages import _Checker, _num, _show, _type_name
 from .reader import _not_utf8, read_toml
 from .sections import (CASE_FILE, STEPS_PER_PERIOD, Drive, Fluid, Output, Potential, Run,
                        System)
+
+# --------------------------------------------------------------------------- tables
+
+
+class FrozenTable(Mapping):
+    """A read-only mapping: a :class:`Case`'s ``options``, ``params`` and
+    ``source_dict``.  A frozen case hashes its tables, so they must not change under
+    it; ``case.replace(...)`` makes a changed case.  Compares equal to a dict with the
+    same items, pickles (a sweep sends cases to its workers) and deep-copies."""
+
+    __slots__ = ("_items",)
+
+    def __init__(self, items: Mapping[str, Any] = ()):
+        object.__setattr__(self, "_items", dict(items))
+
+    def __getitem__(self, key: str) -> Any:
+        return self._items[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __setitem__(self, key, value):
+        raise TypeError(f"a case's table is read-only (setting {key!r}): make a variant "
+                        f"with case.replace(...)")
+
+    def __delitem__(self, key):
+        raise TypeError(f"a case's table is read-only (deleting {key!r}): make a variant "
+                        f"with case.replace(...)")
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"{type(self).__name__} is read-only: use case.replace()")
+
+    def __repr__(self) -> str:
+        return repr(self._items)
+
+    def __reduce__(self):
+        return (type(self), (self._items,))
+
+
+def freeze(value: Any) -> Any:
+    """``value`` with every nested dict made a :class:`FrozenTable` (lists as tuples)."""
+    if isinstance(value, Mapping):
+        return FrozenTable({k: freeze(v) for k, v in value.items()})
+    if isinstance(value, list):
+        return tuple(freeze(v) for v in value)
+    return value
+
+
+def thaw(value: Any) -> Any:
+    """The plain, mutable copy of a :func:`freeze`-d value (dicts and lists)."""
+    if isinstance(value, Mapping):
+        return {k: thaw(v) for k, v in value.items()}
+    if isinstance(value, tuple):
+        return [thaw(v) for v in value]
+    return value
+
 
 # --------------------------------------------------------------------------- Case
 
@@ -33,7 +91,8 @@ class Case:
     (``case.scheme``, ``case.solver_kind``: FPD's momentum step and viscous solver),
     ``params`` the methods' own sections by name (``case.solver``, ``case.rd``); both
     read as attributes.  ``case_dir`` is where the case lives (None for a case built
-    from a dict) and takes no part in equality.
+    from a dict) and takes no part in equality.  The tables are read-only
+    (:class:`FrozenTable`): a case hashes them; :meth:`replace` makes a variant.
     """
 
     method: str
@@ -48,6 +107,12 @@ class Case:
     case_dir: Path | None = field(default=None, compare=False)
     #: the mapping the case was built from (what its author wrote), for :meth:`replace`
     source_dict: Mapping[str, Any] | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        for name in ("options", "params"):
+            object.__setattr__(self, name, FrozenTable(getattr(self, name)))
+        if self.source_dict is not None:
+            object.__setattr__(self, "source_dict", freeze(self.source_dict))
 
     def __hash__(self):  # the methods' tables are dicts: hash their items
         return hash((self.method, self.system, self.drive, self.fluid, self.potential,
@@ -117,8 +182,7 @@ class Case:
         underscore: ``drive__F=0.2``).  The new case is built from what this one was
         built from plus the changes, and validated as case.toml is, so defaults that
         depend on other keys (the dense dt_max, the window) follow the change."""
-        base = copy.deepcopy(dict(self.source_dict) if self.source_dict is not None
-                             else self.to_dict())
+        base = thaw(self.source_dict) if self.source_dict is not None else self.to_dict()
         items = dict(changes or {})
         items.update({k.replace("__", "."): v for k, v in kw.items()})
         for key, value in items.items():
@@ -263,7 +327,7 @@ def _build(d: Mapping[str, Any], case_dir: Path | None, source: str) -> Case:
         options=options,
         params={s: cls(**values[s]) for s, (cls, _) in schema.items()
                 if s not in _COMMON_SECTIONS},
-        case_dir=case_dir, source_dict=copy.deepcopy(dict(d)),
+        case_dir=case_dir, source_dict=d,  # frozen (a deep copy) by Case
     )
 
 

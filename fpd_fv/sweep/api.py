@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ..config.case import thaw
 from .collect import collect, open_sweep
 from .execute import run_sweep
 from .spec import SweepError, write_sweep
@@ -33,7 +34,7 @@ def sweep_dataset(base, grid=None, points=None, *, directory, dims=None, client=
     sweep that cannot be built, with the command line's one-line message.
     """
     if hasattr(base, "source_dict"):  # a Case: what its author wrote
-        base = dict(base.source_dict or base.to_dict())
+        base = thaw(base.source_dict) if base.source_dict else base.to_dict()
     if not grid and not points:
         raise SweepError("sweep_dataset: give a grid or points to sweep over")
     directory = Path(directory)
