@@ -13,10 +13,13 @@ scalars (C_D, V_mean, tau_p, window, samples), one file per run:
 steady mean) against ``t_series``; with --traces NAME, DATA/maps/NAME.csv holds the
 shape of each trace over its steady window (the skewness of its rate of change and
 that rate's largest magnitude, ``fpd_fv.analysis.stats.trace_shape``).  Every call
-also rewrites DATA/maps/maps_summary.csv
+that keeps a run also rewrites DATA/maps/maps_summary.csv
 from all the files kept there: per run, its scalars and the host density and G_p in
 the contact shell (SHELL, in probe radii) in front of, beside and behind the probe,
-and the mean flow speed and delta v averaged over the rings RINGS (probe radii).
+and the mean flow speed and delta v averaged over the rings RINGS (probe radii); and
+DATA/maps/maps_seed_means.csv, the same over the seeds of each point with
+seed-to-seed errors, drawn as DOCS/mean_flow_rings.png (the FPD ring speeds against
+Phi at F = 0.5, one panel per ring).
 
 Run:   python scripts/study_maps.py SWEEP_DIR [SWEEP_DIR ...] [--L 256] [--phi 0.3 0.65]
                                    [--methods fpd] [--data docs/data] [--docs docs/figures]
@@ -205,6 +208,48 @@ def trace_table(ncs, csv_path: Path, step=0.02) -> list[dict]:
     return rows
 
 
+def ring_figure(csv_path: Path, png: Path, F: float = 0.5) -> None:
+    """The FPD mean-flow speed |<v>|/V̄_p of each ring of RINGS against the requested
+    Phi, one panel per ring, one series per L, seed means with seed-to-seed errors
+    (maps_seed_means.csv; a lone seed without a bar)."""
+    import csv
+
+    import matplotlib.pyplot as plt
+
+    from fpd_fv.analysis.archive import RINGS
+
+    with open(csv_path, newline="") as fh:
+        rows = [r for r in csv.DictReader(fh)
+                if r["method"] == "fpd" and float(r["F"]) == F]
+    fig, axes = plt.subplots(1, len(RINGS), figsize=(3.3 * len(RINGS), 3.2), sharey=True)
+    sizes = sorted({int(r["L"]) for r in rows})
+    colour = {L: f"C{i}" for i, L in enumerate(sizes)}  # one colour per L in every panel
+    for ax, (lo, hi) in zip(axes, RINGS):
+        key = f"speed_r{lo}_{hi}"
+        for L in sizes:
+            pts = sorted((float(r["phi"]), float(r[key]),
+                          float(r[key + "_err"]) if r[key + "_err"] else 0.0,
+                          int(r["n_seeds"]))
+                         for r in rows if int(r["L"]) == L and r[key])
+            if pts:
+                x, y, e, n = map(np.array, zip(*pts))
+                ax.errorbar(x, y, yerr=e, marker="o", ms=4, capsize=2, color=colour[L],
+                            label=f"L = {L} ({min(n)}-{max(n)} seeds)")
+        ax.set_title(f"{lo}-{hi} $a_p$ from the probe", fontsize=9)
+        ax.set_xlabel(r"$\Phi$ (requested)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel(r"ring mean of $|\langle v\rangle| / \bar V_p$")
+    axes[0].set_ylim(bottom=0.0)
+    for ax in axes:
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+    fig.suptitle(f"FPD mean flow around the probe, F = {F:g} (probe frame)", fontsize=9)
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+
+
 def run_figures(nc: Path, params, figs: Path) -> None:
     """The figures of one kept run: its mean flow (FPD) and its density and G_p;
     ``params`` = (method, L, phi requested, F, seed)."""
@@ -285,7 +330,9 @@ def main(argv=None):
         trace_table(runs, args.data / "maps" / f"{args.traces}.csv")
         print(f"-> {figs / args.traces}.png, {args.data / 'maps' / args.traces}.csv")
     if kept:
-        print(f"-> {write_summary(args.data / 'maps')}")
+        print(f"-> {write_summary(args.data / 'maps')} and maps_seed_means.csv")
+        ring_figure(args.data / "maps" / "maps_seed_means.csv", figs / "mean_flow_rings.png")
+        print(f"-> {figs / 'mean_flow_rings.png'}")
     return 0
 
 

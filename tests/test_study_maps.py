@@ -191,3 +191,31 @@ def test_parse_archive_name_inverts_archive_name():
         assert archive.parse_archive_name(archive.archive_name(*params)) == params
     assert archive.parse_archive_name("other") is None
     assert archive.parse_archive_name("fpd_L256_phi0.650_F0.5") is None  # no seed
+
+
+def test_seed_means_combine_the_seeds_of_one_point_with_seed_to_seed_errors(tmp_path):
+    """maps_seed_means.csv: the kept runs grouped by (method, L, phi, F); the mean and
+    std/sqrt(n) over the seeds of each quantity, no error for a lone seed, and files
+    not named by archive_name left out."""
+    ds = _analysis(tmp_path / "analysis.nc")
+    maps = tmp_path / "maps"
+    for seed, dv in ((1, 0.2), (2, 0.3), (3, 0.4)):
+        ds.attrs["dV_over_V"] = dv
+        ds.to_netcdf(tmp_path / f"a{seed}.nc")
+        archive.keep_maps(tmp_path / f"a{seed}.nc", maps / f"fpd_L32_phi0.650_F0.5_seed{seed}.nc")
+    archive.keep_maps(tmp_path / "a1.nc", maps / "fpd_L32_phi0.700_F0.5_seed2.nc")
+    archive.keep_maps(tmp_path / "a1.nc", maps / "notes.nc")
+    archive.write_summary(maps)
+    import csv
+    with open(maps / "maps_seed_means.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(r["phi"], r["n_seeds"], r["seeds"]) for r in rows] == [
+        ("0.65", "3", "1 2 3"), ("0.7", "1", "2")]
+    three, one = rows
+    assert float(three["dV_over_V"]) == pytest.approx(0.3)
+    assert float(three["dV_over_V_err"]) == pytest.approx(0.1 / np.sqrt(3), rel=1e-5)
+    assert float(three["speed_r2_4_err"]) == 0.0  # the same map three times
+    assert float(one["dV_over_V"]) == pytest.approx(0.2) and one["dV_over_V_err"] == ""
+    assert list(rows[0]) == list(archive.SEED_MEAN_COLUMNS)
+    _script().ring_figure(maps / "maps_seed_means.csv", tmp_path / "rings.png", F=0.5)
+    assert (tmp_path / "rings.png").stat().st_size > 10000

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["MAP_VARIABLES", "TRACE_VARIABLES", "SIGNIFICANT_DIGITS", "SHELL", "RINGS",
-           "SUMMARY_COLUMNS", "archive_name", "keep_maps", "shell_summary",
-           "write_summary"]
+           "SUMMARY_COLUMNS", "SEED_MEAN_QUANTITIES", "archive_name", "keep_maps",
+           "shell_summary", "seed_means", "write_summary"]
 
 MAP_VARIABLES = ("flow_u", "flow_v", "flow_dv", "relative_density", "G_p", "G_u",
                  "dissipation")
@@ -131,11 +131,49 @@ SUMMARY_COLUMNS = (("file",) + SUMMARY_SCALARS
                    + tuple(f"{q}_r{lo}_{hi}" for lo, hi in RINGS for q in ("speed", "dv")))
 
 
+#: the quantities of maps_seed_means.csv (each with a seed-to-seed error ``_err``)
+SEED_MEAN_QUANTITIES = (("C_D_ratio", "dV_over_V")
+                        + tuple(f"density_{s}" for s in ("front", "back"))
+                        + tuple(f"G_p_{s}" for s in ("front", "back"))
+                        + tuple(f"{q}_r{lo}_{hi}" for lo, hi in RINGS
+                                for q in ("speed", "dv")))
+SEED_MEAN_COLUMNS = (("method", "L", "phi", "F", "n_seeds", "seeds")
+                     + tuple(c for q in SEED_MEAN_QUANTITIES for c in (q, q + "_err")))
+
+
+def seed_means(rows) -> list[dict]:
+    """One row per (method, L, requested phi, F) of :func:`shell_summary` rows whose
+    files are named by :func:`archive_name`: the seeds kept and, per quantity of
+    SEED_MEAN_QUANTITIES, the mean over the seeds that have it with the seed-to-seed
+    standard error std/sqrt(n) (the project's rule, ``sweep.seed_mean``; one seed: its
+    value and no error, since a map's own error is not recorded).  Rows of other names
+    are left out."""
+    from fpd_fv.sweep.collect import seed_mean
+
+    groups: dict[tuple, list] = {}
+    for r in rows:
+        params = parse_archive_name(Path(r["file"]).stem)
+        if params is not None:
+            groups.setdefault(params[:4], []).append((params[4], r))
+    out = []
+    for (method, L, phi, F), members in sorted(groups.items()):
+        members.sort(key=lambda m: m[0])
+        row = {"method": method, "L": L, "phi": phi, "F": F, "n_seeds": len(members),
+               "seeds": " ".join(str(seed) for seed, _ in members)}
+        for q in SEED_MEAN_QUANTITIES:
+            mean, err, _ = seed_mean([r.get(q) for _, r in members], require_all=False)
+            row[q], row[q + "_err"] = mean, (err if len(members) > 1 else None)
+        out.append(row)
+    return out
+
+
 def write_summary(maps_dir) -> Path:
     """maps_summary.csv of every kept map file in ``maps_dir`` (:func:`shell_summary`;
-    floats to 6 significant digits, None as an empty cell)."""
+    floats to 6 significant digits, None as an empty cell), and beside it
+    maps_seed_means.csv (:func:`seed_means`).  Returns the summary's path."""
     from fpd_fv.files import write_csv_rows
 
     maps_dir = Path(maps_dir)
     rows = [shell_summary(f) for f in sorted(maps_dir.glob("*.nc"))]
+    write_csv_rows(maps_dir / "maps_seed_means.csv", SEED_MEAN_COLUMNS, seed_means(rows))
     return write_csv_rows(maps_dir / "maps_summary.csv", SUMMARY_COLUMNS, rows)
