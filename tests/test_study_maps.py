@@ -107,6 +107,7 @@ def test_ring_profile_averages_a_radial_flow_over_each_ring(tmp_path):
         assert s[f"speed_r{lo}_{hi}"] == pytest.approx(want, rel=0.01), (lo, hi)
         assert s[f"dv_r{lo}_{hi}"] == pytest.approx(0.3, rel=1e-3)
     assert s["speed_r8_16"] is None and s["dv_r8_16"] is None
+    assert s["speed_far_over_near"] is None  # the outer ring is off the map
     row = archive.write_summary(tmp_path / "maps").read_text().splitlines()[1].split(",")
     assert row[list(archive.SUMMARY_COLUMNS).index("speed_r8_16")] == ""
 
@@ -219,3 +220,19 @@ def test_seed_means_combine_the_seeds_of_one_point_with_seed_to_seed_errors(tmp_
     assert list(rows[0]) == list(archive.SEED_MEAN_COLUMNS)
     _script().ring_figure(maps / "maps_seed_means.csv", tmp_path / "rings.png", F=0.5)
     assert (tmp_path / "rings.png").stat().st_size > 10000
+
+
+def test_the_profile_shape_is_the_outer_ring_over_the_inner_one(tmp_path):
+    """speed_far_over_near of a radial flow of speed r / a_p on a map reaching 20 a_p:
+    the ratio of the rings' area-weighted mean radii, 8-16 over 2-4 a_p, = 4; scaling
+    the flow (any normalisation by one velocity) leaves it alone."""
+    ds = _analysis(tmp_path / "analysis.nc", n=160)
+    X, Y = np.meshgrid(ds["x_rel"].values, ds["y_rel"].values)
+    (tmp_path / "maps").mkdir()
+    for k, scale in enumerate((1.0, 3.0)):
+        ds["flow_u"] = (("y_rel", "x_rel"), scale * X / 4.0)
+        ds["flow_v"] = (("y_rel", "x_rel"), scale * Y / 4.0)
+        ds.to_netcdf(tmp_path / f"radial{k}.nc")
+        archive.keep_maps(tmp_path / f"radial{k}.nc", tmp_path / "maps" / f"fpd_{k}.nc")
+        s = archive.shell_summary(tmp_path / "maps" / f"fpd_{k}.nc")
+        assert s["speed_far_over_near"] == pytest.approx(4.0, rel=0.01), scale

@@ -31,6 +31,10 @@ SHELL = (1.6, 2.4)
 #: flow speed |<v>| / V_p and the fluctuation delta v / V_p averaged over the map bins
 #: in each, to read how far the probe's wake reaches and how it changes with F or Phi
 RINGS = ((2, 4), (4, 8), (8, 16))
+#: the rings whose speed ratio is the profile's shape (``speed_far_over_near``): any
+#: normalisation of the flow by one velocity (V̄_p, or the probe's velocity relative to
+#: the rest of the box) cancels from it
+_NEAR, _FAR = (f"speed_r{lo}_{hi}" for lo, hi in (RINGS[0], RINGS[-1]))
 #: the scalars of the summary (the analysis' attributes)
 SUMMARY_SCALARS = ("C_D", "C_D_err", "C_D_ratio", "dV_over_V", "tau_p", "probe_travel_over_L",
                    "spectrum_peak_f_tau_p", "fluid_force_abs_x_mean",
@@ -80,9 +84,10 @@ def shell_summary(nc: Path) -> dict:
     """The run's scalars and, in the contact shell SHELL around the probe, the mean
     relative host density and the summed G_p (its integral over the bins, i.e. times
     the bin area) in front (x > a_p/2), beside (|x| < a_p/2) and behind (x < -a_p/2);
-    and in each ring of RINGS the mean flow speed and delta v.  A ring the map's edge
-    cuts is averaged over its bins inside the map; a ring that starts at or beyond the
-    edge (or a map without the flow) reads None."""
+    and in each ring of RINGS the mean flow speed and delta v, and the speed of the
+    outer ring over the inner one (``speed_far_over_near``, the profile's shape).  A
+    ring the map's edge cuts is averaged over its bins inside the map; a ring that
+    starts at or beyond the edge (or a map without the flow) reads None."""
     import xarray as xr
 
     nc = Path(nc)
@@ -110,6 +115,7 @@ def shell_summary(nc: Path) -> dict:
 def _ring_profile(ds, a: float) -> dict:
     """speed_rLO_HI and dv_rLO_HI of :func:`shell_summary`."""
     out = {f"{q}_r{lo}_{hi}": None for lo, hi in RINGS for q in ("speed", "dv")}
+    out["speed_far_over_near"] = None
     if not all(v in ds for v in ("flow_u", "flow_v", "flow_dv")):
         return out
     X, Y = np.meshgrid(ds["x_rel"].values / a, ds["y_rel"].values / a)
@@ -122,13 +128,17 @@ def _ring_profile(ds, a: float) -> dict:
         if lo < edge and np.any(sel & np.isfinite(speed)):
             out[f"speed_r{lo}_{hi}"] = float(np.nanmean(speed[sel]))
             out[f"dv_r{lo}_{hi}"] = float(np.nanmean(dv[sel]))
+    near, far = out[_NEAR], out[_FAR]
+    out["speed_far_over_near"] = None if near is None or far is None else far / near
     return out
+
 
 
 SUMMARY_COLUMNS = (("file",) + SUMMARY_SCALARS
                    + tuple(f"density_{s}" for s in ("front", "side", "back"))
                    + tuple(f"G_p_{s}" for s in ("front", "side", "back"))
-                   + tuple(f"{q}_r{lo}_{hi}" for lo, hi in RINGS for q in ("speed", "dv")))
+                   + tuple(f"{q}_r{lo}_{hi}" for lo, hi in RINGS for q in ("speed", "dv"))
+                   + ("speed_far_over_near",))
 
 
 #: the quantities of maps_seed_means.csv (each with a seed-to-seed error ``_err``)
@@ -136,7 +146,7 @@ SEED_MEAN_QUANTITIES = (("C_D_ratio", "dV_over_V")
                         + tuple(f"density_{s}" for s in ("front", "back"))
                         + tuple(f"G_p_{s}" for s in ("front", "back"))
                         + tuple(f"{q}_r{lo}_{hi}" for lo, hi in RINGS
-                                for q in ("speed", "dv")))
+                                for q in ("speed", "dv")) + ("speed_far_over_near",))
 SEED_MEAN_COLUMNS = (("method", "L", "phi", "F", "n_seeds", "seeds")
                      + tuple(c for q in SEED_MEAN_QUANTITIES for c in (q, q + "_err")))
 
