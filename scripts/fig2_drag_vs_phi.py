@@ -32,7 +32,7 @@ import numpy as np
 
 from fpd_fv.files import write_json_atomic
 from fpd_fv.fit import divergence_law, fit_rows, format_fit
-from fpd_fv.sweep import (FORCE_COLUMNS, STUDY_PHIS, guessed_ratio, merge_study_csv, only_phis, only_sizes,
+from fpd_fv.sweep import (FORCE_COLUMNS, NEAR_JAMMING_PHIS, STUDY_PHIS, guessed_ratio, merge_study_csv, only_phis, only_sizes,
                           run_study_sweep, study_arguments, study_out, study_rows,
                           travel_t_end, write_sweep)
 
@@ -88,7 +88,10 @@ def main(argv=None):
         ap.error(f"--first-seed {args.first_seed}: must lie in 1..--seeds ({args.seeds})")
     out = study_out(args, f"results/{NAME}")
     quick = args.quick
-    phis = only_phis(PHI_QUICK if quick else PHI_FULL, args)
+    # the full scan is the study's list; --phi may also name the near-jamming values
+    phis = (only_phis(PHI_QUICK, args) if quick
+            else only_phis(PHI_FULL + list(NEAR_JAMMING_PHIS), args) if args.phi
+            else list(PHI_FULL))
     # --L is checked against the sizes of the chosen methods together (RD alone runs
     # 512 and 1024); each method runs those of its own sizes that --L names
     table = SIZES_QUICK if quick else (SIZES_ASKED if args.L else SIZES_FULL)

@@ -34,7 +34,7 @@ from fpd_fv.collapse import (COLLAPSE_COLUMNS, COLLAPSE_POINT_COLUMNS, MOBILITY_
                              mobility_fit, size_collapse)
 from fpd_fv.files import write_json_atomic
 from fpd_fv.fit import combine_seeds, study_table_rows, yield_bracket
-from fpd_fv.sweep import DRAG_GUESS, STUDY_PHIS, read_study_csv, seed_mean
+from fpd_fv.sweep import DRAG_GUESS, NEAR_JAMMING_PHIS, STUDY_PHIS, read_study_csv, seed_mean
 
 COLUMNS = ("method", "L", "phi", "F", "n_runs", "n_stuck", "n_not_converged", "C_D_ratio",
            "C_D_ratio_err", "dV_over_V", "dV_over_V_err")
@@ -311,12 +311,15 @@ def main(argv=None):
     table = read_study_csv(args.data / "drag_vs_phi.csv")
     means = seed_means(table)
     write_csv(args.data / "drag_vs_phi_seed_means.csv", means)
-    points, summary = size_collapse(table, DRAG_GUESS, STUDY_PHIS)
+    # the near-jamming values are nominal fractions of their own: a row at 0.71 is not
+    # moved along the law to the study's 0.7
+    nominal = STUDY_PHIS + NEAR_JAMMING_PHIS
+    points, summary = size_collapse(table, DRAG_GUESS, nominal)
     write_csv(args.data / "collapse_by_L_points.csv", points, COLLAPSE_POINT_COLUMNS)
     write_csv(args.data / "collapse_by_L.csv", summary, COLLAPSE_COLUMNS)
     # the same collapse over the Stokes-limit reference (no fluid inertia divided out)
     if any(r.get("C_D_ratio_stokes") is not None for r in table):
-        spoints, ssummary = size_collapse(table, DRAG_GUESS, STUDY_PHIS,
+        spoints, ssummary = size_collapse(table, DRAG_GUESS, nominal,
                                           ratio_key="C_D_ratio_stokes")
         write_csv(args.data / "collapse_by_L_points_stokes.csv", spoints,
                   COLLAPSE_POINT_COLUMNS)

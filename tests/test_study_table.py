@@ -381,3 +381,37 @@ def test_fig2_box_sizes_are_those_of_the_chosen_methods(tmp_path):
         assert (p["method"], p["L"]) == ("fpd", 512)
         t_end[t_max] = p["run"]["t_end"]
     assert t_end[1.5e6] == 1.5e6 < t_end[4e6] <= 4e6
+
+
+def test_fig2_runs_the_near_jamming_fractions_only_when_asked(tmp_path):
+    """--phi 0.71 0.72 (NEAR_JAMMING_PHIS) is accepted and sized longer than 0.7 along
+    the guessed law; the full scan without --phi stays the study's list; the
+    collapse keeps a 0.71 row at its own nominal fraction instead of moving it to 0.7."""
+    import importlib.util
+    from pathlib import Path
+
+    from fpd_fv.collapse import size_collapse
+    from fpd_fv.config import tomllib
+    from fpd_fv.sweep import DRAG_GUESS, NEAR_JAMMING_PHIS, STUDY_PHIS
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("fig2", root / "scripts" / "fig2_drag_vs_phi.py")
+    fig2 = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fig2)
+    assert fig2.main(["--L", "128", "--methods", "fpd", "--phi", "0.7", "0.71", "0.72",
+                      "--plot-only", "--travel", "4", "--t-max", "1e8",
+                      "--out", str(tmp_path / "a")]) == 0
+    pts = tomllib.loads((tmp_path / "a" / "sweep" / "sweep.toml").read_text())["points"]
+    assert [p["phi"] for p in pts] == [0.7, 0.71, 0.72]
+    t = [p["run"]["t_end"] for p in pts]
+    assert t[0] < t[1] < t[2]
+    assert fig2.main(["--L", "128", "--methods", "fpd", "--plot-only",
+                      "--out", str(tmp_path / "b")]) == 0
+    pts = tomllib.loads((tmp_path / "b" / "sweep" / "sweep.toml").read_text())["points"]
+    assert sorted({p["phi"] for p in pts}) == list(STUDY_PHIS)
+    rows = [{"method": "fpd", "L": L, "F": 0.5, "phi": phi, "seed": 1, "C_D_ratio": 200.0,
+             "C_D_err": 100.0, "C_D": 2000.0, "C_D1": 10.0, "stuck": False}
+            for L, phi in ((128, 0.7093), (256, 0.7105))]
+    points, summary = size_collapse(rows, DRAG_GUESS, STUDY_PHIS + NEAR_JAMMING_PHIS)
+    assert {p["phi_nominal"] for p in points} == {0.71}
+    assert [s["phi_nominal"] for s in summary] == [0.71]

@@ -88,7 +88,7 @@ from .execute import SweepResult, run_sweep
 from .points import point_status, prepare
 from .spec import (SWEEP_FILE, Point, Sweep, SweepError, case_toml, load_sweep, parse_sweep,
                    sweep_toml, write_sweep)
-from .study import (DRAG_GUESS, FORCE_COLUMNS, STUDY_PHIS, STUDY_COLUMNS, finished_points, guessed_ratio, merge_study_csv, only_forces, only_phis,
+from .study import (DRAG_GUESS, FORCE_COLUMNS, NEAR_JAMMING_PHIS, STUDY_PHIS, STUDY_COLUMNS, finished_points, guessed_ratio, merge_study_csv, only_forces, only_phis,
                     only_sizes, read_study_csv, run_study_sweep, study_arguments, study_out, study_rows,
                     superseding_rows, travel_t_end)
 from .task import run_point
@@ -97,6 +97,6 @@ from .api import sweep_dataset
 __all__ = ["sweep_dataset", "open_sweep", "SWEEP_FILE", "SweepError", "Point", "Sweep", "load_sweep", "parse_sweep",
            "prepare", "run_point", "point_status", "run_sweep", "SweepResult", "collect",
            "collect_rows", "seed_mean", "seed_means", "case_toml", "TABLE_COLUMNS", "sweep_toml", "write_sweep",
-           "study_arguments", "only_sizes", "only_phis", "only_forces", "DRAG_GUESS", "STUDY_PHIS", "guessed_ratio", "study_out", "run_study_sweep", "travel_t_end",
+           "study_arguments", "only_sizes", "only_phis", "only_forces", "DRAG_GUESS", "STUDY_PHIS", "NEAR_JAMMING_PHIS", "guessed_ratio", "study_out", "run_study_sweep", "travel_t_end",
            "STUDY_COLUMNS", "FORCE_COLUMNS", "finished_points", "study_rows", "read_study_csv",
            "merge_study_csv", "superseding_rows"]

@@ -12,6 +12,7 @@ from .execute import run_sweep
 from .spec import load_sweep
 
 __all__ = ["study_arguments", "only_sizes", "only_phis", "only_forces", "DRAG_GUESS", "STUDY_PHIS",
+           "NEAR_JAMMING_PHIS",
            "guessed_ratio",
            "travel_t_end", "study_out", "run_study_sweep", "finished_points",
            "STUDY_COLUMNS", "FORCE_COLUMNS", "study_rows", "read_study_csv",
@@ -36,6 +37,9 @@ def __getattr__(name):
 #: the area fractions the study requests (scripts/fig2_drag_vs_phi.py; the realised ones
 #: differ by up to about 0.01 because N is an integer)
 STUDY_PHIS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.55, 0.6, 0.625, 0.65, 0.675, 0.7)
+#: area fractions beyond the study's, nearest jamming, that the Phi scan runs only when
+#: asked (``--phi 0.71 0.72``): the shape of the divergence where it is steepest
+NEAR_JAMMING_PHIS = (0.71, 0.72)
 
 
 def guessed_ratio(method: str, phi: float) -> float:
