@@ -211,7 +211,8 @@ def trace_table(ncs, csv_path: Path, step=0.02) -> list[dict]:
 def ring_figure(csv_path: Path, png: Path, F: float = 0.5) -> None:
     """The FPD mean-flow speed |<v>|/V̄_p of each ring of RINGS against the requested
     Phi, one panel per ring, one series per L, seed means with seed-to-seed errors
-    (maps_seed_means.csv; a lone seed without a bar)."""
+    (maps_seed_means.csv; a lone seed without a bar), and in a last panel the
+    profile's shape, the outer ring's speed over the inner one's."""
     import csv
 
     import matplotlib.pyplot as plt
@@ -221,11 +222,13 @@ def ring_figure(csv_path: Path, png: Path, F: float = 0.5) -> None:
     with open(csv_path, newline="") as fh:
         rows = [r for r in csv.DictReader(fh)
                 if r["method"] == "fpd" and float(r["F"]) == F]
-    fig, axes = plt.subplots(1, len(RINGS), figsize=(3.3 * len(RINGS), 3.2), sharey=True)
+    fig, axes = plt.subplots(1, len(RINGS) + 1, figsize=(3.3 * (len(RINGS) + 1), 3.2))
     sizes = sorted({int(r["L"]) for r in rows})
     colour = {L: f"C{i}" for i, L in enumerate(sizes)}  # one colour per L in every panel
-    for ax, (lo, hi) in zip(axes, RINGS):
-        key = f"speed_r{lo}_{hi}"
+    keys = [f"speed_r{lo}_{hi}" for lo, hi in RINGS] + ["speed_far_over_near"]
+    titles = ([f"{lo}-{hi} $a_p$ from the probe" for lo, hi in RINGS]
+              + [f"shape: {RINGS[-1][0]}-{RINGS[-1][1]} over {RINGS[0][0]}-{RINGS[0][1]} $a_p$"])
+    for ax, key, title in zip(axes, keys, titles):
         for L in sizes:
             pts = sorted((float(r["phi"]), float(r[key]),
                           float(r[key + "_err"]) if r[key + "_err"] else 0.0,
@@ -235,11 +238,15 @@ def ring_figure(csv_path: Path, png: Path, F: float = 0.5) -> None:
                 x, y, e, n = map(np.array, zip(*pts))
                 ax.errorbar(x, y, yerr=e, marker="o", ms=4, capsize=2, color=colour[L],
                             label=f"L = {L} ({min(n)}-{max(n)} seeds)")
-        ax.set_title(f"{lo}-{hi} $a_p$ from the probe", fontsize=9)
+        ax.set_title(title, fontsize=9)
         ax.set_xlabel(r"$\Phi$ (requested)")
+        ax.set_ylim(bottom=0.0)
         ax.grid(alpha=0.3)
+    top = max(ax.get_ylim()[1] for ax in axes[:len(RINGS)])
+    for ax in axes[:len(RINGS)]:  # the ring speeds on one scale
+        ax.set_ylim(0.0, top)
     axes[0].set_ylabel(r"ring mean of $|\langle v\rangle| / \bar V_p$")
-    axes[0].set_ylim(bottom=0.0)
+    axes[-1].set_ylabel("ratio of the ring speeds")
     for ax in axes:
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
