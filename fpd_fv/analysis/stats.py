@@ -18,7 +18,8 @@ import numpy as np
 
 __all__ = ["uniform_velocity", "local_velocity", "pick_instants", "autocorrelation",
            "integrated_time", "AutocorrResult", "blocking", "BlockingResult", "mser",
-           "power_spectrum", "ar1_standard_error", "ar1_integrated_time", "trace_shape"]
+           "power_spectrum", "ar1_standard_error", "ar1_integrated_time", "trace_shape",
+           "seed_mean"]
 
 #: Sokal's window constant: the sum of the autocorrelation stops at the first lag
 #: M >= SOKAL_C tau(M) (Sokal 1989; emcee's ``autocorr.integrated_time`` uses 5 too)
@@ -269,3 +270,27 @@ def ar1_standard_error(sigma, rho, n):
     """Exact-for-large-n standard error of the mean of an AR(1) series of marginal
     std ``sigma`` and lag-1 correlation ``rho``: sigma sqrt((1 + rho) / ((1 - rho) n))."""
     return sigma * math.sqrt((1.0 + rho) / ((1.0 - rho) * n))
+
+
+def seed_mean(values, errors=None, require_all=True):
+    """The project's one seed-mean rule: ``(mean, err, n)`` over the seeds' ``values``:
+    with two or more, the mean and the seed-to-seed standard error std/sqrt(n) (ddof 1);
+    with one, that value and its own error (``errors``, aligned with ``values``; None
+    without); with none, (None, None, 0).  ``require_all``: a seed without a finite
+    value (a failed or stuck run) makes the mean undefined, (None, None, n) (the rule
+    of the drag tables: the seeds must agree that there is something to average);
+    False: the seeds that have one are averaged (quantities defined for every run, such
+    as the forces on a stuck probe, where a missing value is a missing record)."""
+    v = np.asarray([np.nan if x is None else x for x in values], dtype=float)
+    e = (None if errors is None
+         else np.asarray([np.nan if x is None else x for x in errors], dtype=float))
+    ok = np.isfinite(v)
+    n = int(ok.sum())
+    if require_all and n < len(v):
+        return None, None, len(v)
+    if n == 0:
+        return None, None, 0
+    if n == 1:
+        own = None if e is None else float(e[ok][0])
+        return float(v[ok][0]), (own if own is not None and math.isfinite(own) else None), 1
+    return float(v[ok].mean()), float(v[ok].std(ddof=1) / math.sqrt(n)), n

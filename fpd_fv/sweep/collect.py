@@ -21,6 +21,7 @@ from pathlib import Path
 from ..files import utc_now, write_text_atomic
 from ..rundir import OUTPUT_DIR, SUMMARY_FILE
 from ..analysis.drag import CONVERGED_TRAVEL
+from ..analysis.stats import seed_mean
 from ..analysis.summary import rest_frame_factor
 from .points import FAILED_FILE, point_status
 from .spec import SweepError, Sweep, load_sweep
@@ -210,32 +211,6 @@ SEED_COLUMNS = ("n_seeds", "n_stuck", "n_not_converged", "phi_realised", "C_D", 
                 "C_D_err_stat", "C_D_ratio", "C_D_ratio_err", "dV_over_V", "dV_over_V_err",
                 "stuck", "converged", "C_D_rest", "C_D_rest_err", "C_D_ratio_stokes",
                 "C_D_ratio_stokes_err")
-
-
-def seed_mean(values, errors=None, require_all=True):
-    """The project's one seed-mean rule: ``(mean, err, n)`` over the seeds' ``values``:
-    with two or more, the mean and the seed-to-seed standard error std/sqrt(n) (ddof 1);
-    with one, that value and its own error (``errors``, aligned with ``values``; None
-    without); with none, (None, None, 0).  ``require_all``: a seed without a finite
-    value (a failed or stuck run) makes the mean undefined, (None, None, n) (the rule
-    of the drag tables: the seeds must agree that there is something to average);
-    False: the seeds that have one are averaged (quantities defined for every run, such
-    as the forces on a stuck probe, where a missing value is a missing record)."""
-    import numpy as np
-
-    v = np.asarray([np.nan if x is None else x for x in values], dtype=float)
-    e = (None if errors is None
-         else np.asarray([np.nan if x is None else x for x in errors], dtype=float))
-    ok = np.isfinite(v)
-    n = int(ok.sum())
-    if require_all and n < len(v):
-        return None, None, len(v)
-    if n == 0:
-        return None, None, 0
-    if n == 1:
-        own = None if e is None else float(e[ok][0])
-        return float(v[ok][0]), (own if own is not None and math.isfinite(own) else None), 1
-    return float(v[ok].mean()), float(v[ok].std(ddof=1) / math.sqrt(n)), n
 
 
 def seed_means(rows, keys, seed_key="seed") -> list[dict]:
