@@ -89,9 +89,12 @@ def main(argv=None):
     out = study_out(args, f"results/{NAME}")
     quick = args.quick
     # the full scan is the study's list; --phi may also name the near-jamming values
-    phis = (only_phis(PHI_QUICK, args) if quick
-            else only_phis(PHI_FULL + list(NEAR_JAMMING_PHIS), args) if args.phi
-            else list(PHI_FULL))
+    if quick:
+        phis = only_phis(PHI_QUICK, args)
+    elif args.phi:
+        phis = only_phis(PHI_FULL + list(NEAR_JAMMING_PHIS), args)
+    else:
+        phis = list(PHI_FULL)
     # --L is checked against the sizes of the chosen methods together (RD alone runs
     # 512 and 1024); each method runs those of its own sizes that --L names
     table = SIZES_QUICK if quick else (SIZES_ASKED if args.L else SIZES_FULL)

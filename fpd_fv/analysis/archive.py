@@ -155,9 +155,9 @@ def seed_means(rows) -> list[dict]:
     """One row per (method, L, requested phi, F) of :func:`shell_summary` rows whose
     files are named by :func:`archive_name`: the seeds kept and, per quantity of
     SEED_MEAN_QUANTITIES, the mean over the seeds that have it with the seed-to-seed
-    standard error std/sqrt(n) (the project's rule, :func:`fpd_fv.analysis.stats.seed_mean`; one seed: its
-    value and no error, since a map's own error is not recorded).  Rows of other names
-    are left out."""
+    standard error std/sqrt(n) (the project's rule, :func:`.stats.seed_mean`; one seed:
+    its value and no error, since a map's own error is not recorded).  Rows of other
+    names are left out."""
     from fpd_fv.analysis.stats import seed_mean
 
     groups: dict[tuple, list] = {}
