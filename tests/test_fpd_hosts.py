@@ -76,3 +76,41 @@ def test_dense_fpd_converges_in_dt_and_the_default_is_accurate():
     assert default == 64.0
     assert e[1.0] < 0.002 * travel
     assert e[64.0] < 0.025 * travel
+
+
+def test_solver_window_continues_a_run_as_its_own_loop_does(tmp_path):
+    """scripts/solver_window.py steps a run's checkpoint under the case's own settings
+    exactly as the run loop does when the run is extended (the probe's x at the window's
+    end agrees to 1e-9 a_p), so a tighter setting's difference over the same window is
+    the scheme's; the tighter one here moves the probe differently but by little."""
+    import importlib.util
+    from pathlib import Path
+
+    import xarray as xr
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("sw", root / "scripts" / "solver_window.py")
+    sw = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sw)
+    assert sw.changes_of("rtol1e-5") == {"solver.rtol": 1e-5}
+    assert sw.changes_of("dt16") == {"run.dt_max": 16.0}
+    assert sw.changes_of("solver.rtol=3e-4,run.dt_max=32") == {"solver.rtol": 3e-4,
+                                                               "run.dt_max": 32.0}
+    d = tmp_path / "run"
+    d.mkdir()
+    toml = 'method = "fpd"\n[system]\nL = 64\nphi = 0.5\nseed = 3\n[run]\nt_end = {}\n'
+    (d / "case.toml").write_text(toml.format(600.0))
+    assert main([str(d)]) == 0
+    out = tmp_path / "w.csv"
+    assert sw.main([str(d), "--T", "300", "--settings", "case", "dt4", "--out", str(out)]) == 0
+    rows = list(__import__("csv").DictReader(out.open()))
+    assert [r["setting"] for r in rows] == ["case", "dt4"]
+    (d / "case.toml").write_text(toml.format(900.0))
+    assert main([str(d)]) == 0
+    with xr.open_dataset(d / "output" / "probe.nc") as p:
+        x = p.x.values
+        dx_run = float(x[-1] - p.x.sel(t=600.0, method="nearest").values)
+    dx_case, dx_dt4 = float(rows[0]["dx"]), float(rows[1]["dx"])
+    assert abs(dx_run) > 0.05
+    assert abs(dx_case - dx_run) < 1e-9 * 8.96
+    assert dx_dt4 != dx_case and abs(dx_dt4 - dx_case) < 0.05 * abs(dx_case)
