@@ -114,3 +114,37 @@ def test_solver_window_continues_a_run_as_its_own_loop_does(tmp_path):
     assert abs(dx_run) > 0.05
     assert abs(dx_case - dx_run) < 1e-9 * 8.96
     assert dx_dt4 != dx_case and abs(dx_dt4 - dx_case) < 0.05 * abs(dx_case)
+
+
+def test_time_windows_split_a_runs_travel_without_loss(tmp_path):
+    """scripts/time_windows.py: the windows tile the record, their displacements add up
+    to the probe's whole travel, and C_D = F_eff / V, C_D_rel = F_eff / V_rel per window."""
+    import csv
+    import importlib.util
+    from pathlib import Path
+
+    import xarray as xr
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("tw", root / "scripts" / "time_windows.py")
+    tw = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tw)
+    d = tmp_path / "run"
+    d.mkdir()
+    (d / "case.toml").write_text('method = "fpd"\n[system]\nL = 64\nphi = 0.4\nseed = 2\n'
+                                 '[run]\nt_end = 800.0\n')
+    assert main([str(d)]) == 0
+    out = tmp_path / "w.csv"
+    assert tw.main([str(d), "--width", "200", "--out", str(out)]) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == 4
+    with xr.open_dataset(d / "output" / "probe.nc") as p:
+        total, F_eff = float(p.x.values[-1] - p.x.values[0]), float(p.attrs["F_eff"])
+    assert abs(sum(float(r["dx"]) for r in rows) - total) < 1e-4 * abs(total)
+    for a, b in zip(rows, rows[1:]):
+        assert a["t1"] == b["t0"]
+    for r in rows:
+        if float(r["V"]) > 0:
+            assert abs(float(r["C_D"]) * float(r["V"]) / F_eff - 1) < 1e-4
+        if float(r["V_rel"]) > 0:
+            assert abs(float(r["C_D_rel"]) * float(r["V_rel"]) / F_eff - 1) < 1e-4
