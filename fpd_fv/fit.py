@@ -127,6 +127,10 @@ def _phi_J_bounds(phi_max):
     return phi_max * (1 + 1e-9) + 1e-9, 1.0
 
 
+#: usable points a group needs to enter the shared fit of :func:`fit_rows`
+SHARED_MIN_POINTS = 2
+
+
 def fit_free(phi, r, r_err, group="") -> GroupFit:
     """Weighted fit of (Phi_J, alpha) to ratios ``r`` +- ``r_err`` at ``phi``."""
     p, y, s = _prep(phi, r, r_err)
@@ -398,8 +402,17 @@ def fit_rows(rows, by=("method",), where=None, phi_min=0.0, mode="both",
             except ValueError as exc:
                 out["skipped"][g] = str(exc)
     if mode in ("shared", "both") and len(groups) >= 1:
+        # a group of one point only sets its own alpha (zero residual, no say on Phi_J)
+        shared = {}
+        for g, v in groups.items():
+            if len(_prep(*v)[0]) >= SHARED_MIN_POINTS:
+                shared[g] = v
+            else:
+                out["skipped"][f"{g} (shared)"] = (
+                    f"{len(_prep(*v)[0])} usable point(s); a group needs "
+                    f"{SHARED_MIN_POINTS} to bear on the shared Phi_J")
         try:
-            out["shared"] = fit_shared(groups).as_dict()
+            out["shared"] = fit_shared(shared).as_dict()
         except ValueError as exc:
             out["skipped"]["shared"] = str(exc)
     return out

@@ -128,6 +128,16 @@ def test_fit_rows_and_table():
     text = format_fit(res)
     assert "| fpd | free |" in text and "| rd | shared Φ_J |" in text
     json.dumps(res, allow_nan=False)
+    # a group of one point only sets its own alpha: it is left out of the shared fit
+    # (noted), and the shared Phi_J and chi2 are those without it
+    one = rows + rows_for("fpd", *synthetic(0.72, 2.5, 0.01, 4), L=512)[:1]
+    for r in rows:
+        r.setdefault("L", 64)
+    split = fit_rows(one, by=("method", "L"))
+    base = fit_rows(rows, by=("method", "L"))
+    assert "fpd/L=512" not in split["shared"]["n"]
+    assert "fpd/L=512 (shared)" in split["skipped"]
+    assert split["shared"]["phi_J"] == base["shared"]["phi_J"]
 
 
 def test_fit_command_on_a_csv(tmp_path):
