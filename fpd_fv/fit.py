@@ -127,7 +127,7 @@ def _phi_J_bounds(phi_max):
     return phi_max * (1 + 1e-9) + 1e-9, 1.0
 
 
-#: usable points a group needs to enter the shared fit of :func:`fit_rows`
+#: usable points a group needs to enter the shared fit (:func:`fit_shared`)
 SHARED_MIN_POINTS = 2
 
 
@@ -182,9 +182,12 @@ def fit_fixed(phi, r, r_err, phi_J, group="") -> GroupFit:
 
 
 def fit_shared(groups: Mapping[str, tuple]) -> SharedFit:
-    """One Phi_J for all groups: ``groups`` maps name -> (phi, r, r_err)."""
+    """One Phi_J for all groups: ``groups`` maps name -> (phi, r, r_err).  A group with
+    fewer than :data:`SHARED_MIN_POINTS` usable points is left out (``n`` lists the
+    groups fitted): one point only sets its own alpha, at zero residual, and says
+    nothing on Phi_J."""
     data = {g: _prep(*v) for g, v in groups.items()}
-    data = {g: v for g, v in data.items() if len(v[0]) >= 1}
+    data = {g: v for g, v in data.items() if len(v[0]) >= SHARED_MIN_POINTS}
     names = list(data)
     n = sum(len(v[0]) for v in data.values())
     if n < len(names) + 2:
@@ -402,17 +405,13 @@ def fit_rows(rows, by=("method",), where=None, phi_min=0.0, mode="both",
             except ValueError as exc:
                 out["skipped"][g] = str(exc)
     if mode in ("shared", "both") and len(groups) >= 1:
-        # a group of one point only sets its own alpha (zero residual, no say on Phi_J)
-        shared = {}
-        for g, v in groups.items():
-            if len(_prep(*v)[0]) >= SHARED_MIN_POINTS:
-                shared[g] = v
-            else:
-                out["skipped"][f"{g} (shared)"] = (
-                    f"{len(_prep(*v)[0])} usable point(s); a group needs "
-                    f"{SHARED_MIN_POINTS} to bear on the shared Phi_J")
         try:
-            out["shared"] = fit_shared(shared).as_dict()
+            out["shared"] = fit_shared(groups).as_dict()
+            for g in groups:
+                if g not in out["shared"]["n"]:
+                    out["skipped"][f"{g} (shared)"] = (
+                        f"fewer than {SHARED_MIN_POINTS} usable points: a group needs "
+                        f"{SHARED_MIN_POINTS} to bear on the shared Phi_J")
         except ValueError as exc:
             out["skipped"]["shared"] = str(exc)
     return out

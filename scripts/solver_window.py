@@ -38,7 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
+from fpd_fv import checkpoint
 from fpd_fv.config import Case
+from fpd_fv.errors import CheckpointError
 from fpd_fv.hosts import HostMotion
 from fpd_fv.simulation import single_threaded_blas
 from fpd_fv.start import build_method
@@ -71,21 +73,17 @@ def changes_of(name: str) -> dict:
     return out
 
 
-def read_checkpoint(outdir: Path) -> tuple[dict, dict]:
-    """(method state, loop state) of the newest readable checkpoint in ``outdir``."""
-    for name in ("checkpoint.npz", "checkpoint.prev.npz"):
-        path = outdir / name
-        if not path.is_file():
-            continue
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                m = {k[2:]: np.array(z[k]) for k in z.files if k.startswith("m.")}
-                loop = {k[5:]: np.array(z[k]) for k in z.files if k.startswith("loop.")}
-            return m, loop
-        except (OSError, ValueError) as exc:
-            print(f"solver_window: {path.name} unreadable ({exc}); trying the previous one",
-                  file=sys.stderr)
-    raise SystemExit(f"solver_window: no readable checkpoint in {outdir}")
+def read_checkpoint(case_dir: Path, case: Case) -> tuple[dict, dict]:
+    """(method state, loop state) of the run's newest usable checkpoint, validated
+    against its own case.toml as a resume is (:func:`fpd_fv.checkpoint.load`, with
+    its fall-back to the previous generation)."""
+    try:
+        _, st = checkpoint.load(case_dir / "output", case)
+    except CheckpointError as exc:
+        raise SystemExit(f"solver_window: {case_dir}: {exc}") from None
+    m = {k[2:]: np.asarray(v) for k, v in st.items() if k.startswith("m.")}
+    loop = {k[5:]: np.asarray(v) for k, v in st.items() if k.startswith("loop.")}
+    return m, loop
 
 
 def window(case: Case, state: dict, loop: dict, T: float) -> dict:
@@ -121,7 +119,7 @@ def main(argv=None):
     a = ap.parse_args(argv)
     set_threads(1)
     base = Case.from_toml(a.case_dir)
-    state, loop = read_checkpoint(a.case_dir / "output")
+    state, loop = read_checkpoint(a.case_dir, base)
     rows = []
     with single_threaded_blas():
         for name in a.settings:

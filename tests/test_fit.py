@@ -65,6 +65,10 @@ def test_shared_phi_J():
     assert sh.dof == 2 * len(PHI) - 3
     # a shared fit is at least as constrained on phi_J as either free fit
     assert sh.phi_J_err <= fit_free(*a).phi_J_err * 1.0001
+    # a group of one point is left out: it would only set its own alpha
+    one = tuple(np.asarray(x)[:1] for x in synthetic(0.75, 2.0, 0.01, 3))
+    sh1 = fit_shared({"fpd": a, "rd": b, "one": one})
+    assert "one" not in sh1.n and sh1.phi_J == sh.phi_J and sh1.dof == sh.dof
 
 
 def test_fixed_phi_J_recovers_alpha_and_tells_a_wrong_phi_J():

@@ -118,7 +118,8 @@ def test_solver_window_continues_a_run_as_its_own_loop_does(tmp_path):
 
 def test_time_windows_split_a_runs_travel_without_loss(tmp_path):
     """scripts/time_windows.py: the windows tile the record, their displacements add up
-    to the probe's whole travel, and C_D = F_eff / V, C_D_rel = F_eff / V_rel per window."""
+    to the probe's whole travel, and per window C_D = F_eff / V and C_D_rel = F_eff /
+    V_rel with the run's own F_eff and C_D/C_D^(1) with its own C_D^(1) (summary.json)."""
     import csv
     import importlib.util
     from pathlib import Path
@@ -137,14 +138,17 @@ def test_time_windows_split_a_runs_travel_without_loss(tmp_path):
     out = tmp_path / "w.csv"
     assert tw.main([str(d), "--width", "200", "--out", str(out)]) == 0
     rows = list(csv.DictReader(out.open()))
-    assert len(rows) == 4
+    assert len(rows) == 4 and any(float(r["V"]) > 0 for r in rows)
     with xr.open_dataset(d / "output" / "probe.nc") as p:
-        total, F_eff = float(p.x.values[-1] - p.x.values[0]), float(p.attrs["F_eff"])
+        total = float(p.x.values[-1] - p.x.values[0])
+    summary = json.loads((d / "output" / "summary.json").read_text())
+    F_eff, C_D1 = summary["F_eff"], summary["C_D1"]
     assert abs(sum(float(r["dx"]) for r in rows) - total) < 1e-4 * abs(total)
     for a, b in zip(rows, rows[1:]):
         assert a["t1"] == b["t0"]
     for r in rows:
         if float(r["V"]) > 0:
             assert abs(float(r["C_D"]) * float(r["V"]) / F_eff - 1) < 1e-4
+            assert abs(float(r["C_D"]) / float(r["C_D_ratio"]) / C_D1 - 1) < 1e-4
         if float(r["V_rel"]) > 0:
             assert abs(float(r["C_D_rel"]) * float(r["V_rel"]) / F_eff - 1) < 1e-4
